@@ -1,0 +1,727 @@
+// The executor: maps a validated graph onto a tbb::flow::graph.
+//
+// [SECTION] Firing   — what a flow node receives: one message, or a gathered bundle
+// [SECTION] NodeRt   — per graph node: the node object, its flow node, input gate and counters
+// [SECTION] Gate     — input policies: queue inputs matched by sequence, latest sample-and-hold,
+//                      collect inputs complete a set before firing
+// [SECTION] Context  — the node's view of one firing; emit() keeps the trigger's correlation
+// [SECTION] Run      — sources, draining, finish(), failures and stop
+//
+// Why a gate of our own in front of each multi-input node instead of tbb::flow::join_node: the
+// number and policies of inputs are known only at run time, and join_node's key matching needs
+// them at compile time. A node with exactly one queue input gets messages straight into its
+// function_node, which is the common, fast path.
+#include "core/graph/executor.hpp"
+
+#include <tbb/flow_graph.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <thread>
+#include <unordered_map>
+
+namespace cathflow {
+
+std::string_view to_string(NodeState s) {
+  switch (s) {
+    case NodeState::Idle: return "idle";
+    case NodeState::Running: return "running";
+    case NodeState::Done: return "done";
+    case NodeState::Warning: return "warning";
+    case NodeState::Error: return "error";
+  }
+  return "?";
+}
+
+std::string_view to_string(RunStatus s) {
+  switch (s) {
+    case RunStatus::Ok: return "ok";
+    case RunStatus::Error: return "error";
+    case RunStatus::Stopped: return "stopped";
+    case RunStatus::Invalid: return "invalid";
+  }
+  return "?";
+}
+
+const NodeReport* RunResult::node(std::string_view id) const {
+  for (const auto& n : nodes)
+    if (n.id == id) return &n;
+  return nullptr;
+}
+
+json RunResult::to_json() const {
+  json j = json::object();
+  j["status"] = std::string(to_string(status));
+  j["message"] = message;
+  j["failed_node"] = failed_node;
+  j["wall_ms"] = wall_ms;
+  if (!problems.empty()) {
+    json p = json::array();
+    for (const auto& pr : problems) p.push_back(pr.str());
+    j["problems"] = std::move(p);
+  }
+  json ns = json::object();
+  for (const auto& n : nodes) {
+    ns[n.id] = json{{"type", n.type},
+                    {"state", std::string(to_string(n.state))},
+                    {"message", n.message},
+                    {"calls", n.calls},
+                    {"messages_in", n.messages_in},
+                    {"messages_out", n.messages_out},
+                    {"time_ms_total", n.time_ms_total},
+                    {"time_ms_max", n.time_ms_max}};
+  }
+  j["nodes"] = std::move(ns);
+  return j;
+}
+
+namespace {
+std::string summarize(const std::vector<Problem>& ps) {
+  std::string r;
+  for (const auto& p : ps) r += (r.empty() ? "" : "\n") + p.str();
+  return r;
+}
+}  // namespace
+
+GraphInvalid::GraphInvalid(std::vector<Problem> problems)
+    : std::runtime_error(summarize(problems)), problems_(std::move(problems)) {}
+
+// [SECTION] Firing ------------------------------------------------------------------------------
+
+namespace {
+
+struct Bundle {
+  std::vector<Message> inputs;              // one per declared input (empty when absent)
+  std::vector<std::vector<Message>> sets;   // per input: the set, for collect inputs
+  std::vector<char> stale;                  // per input
+};
+
+struct Firing {
+  Message single;                  // nodes with one plain queue input
+  std::shared_ptr<Bundle> bundle;  // everything else
+};
+
+using FlowNode = tbb::flow::function_node<Firing, tbb::flow::continue_msg, tbb::flow::queueing>;
+using SourceNode = tbb::flow::function_node<tbb::flow::continue_msg, tbb::flow::continue_msg>;
+
+std::int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+// [SECTION] NodeRt ------------------------------------------------------------------------------
+
+struct Target {
+  struct NodeRt* node;
+  std::size_t input;
+};
+
+struct NodeRt {
+  std::string id;
+  const NodeDecl* decl = nullptr;
+  std::unique_ptr<Node> node;
+  Params params;
+  std::unique_ptr<FlowNode> flow;
+  std::unique_ptr<SourceNode> source_flow;
+  std::vector<std::vector<Target>> out_targets;  // per output
+  std::vector<char> input_connected;             // per input
+  bool direct = false;  // one plain queue input: messages go straight to the flow node
+
+  // Gate state (multi-input or special inputs).
+  std::mutex gate_mutex;
+  struct Pending {
+    std::deque<Message> fifo;                        // plain queue input
+    std::map<std::uint64_t, std::vector<Message>> sets;  // collect input: set id -> messages
+    std::deque<std::pair<std::uint64_t, std::vector<Message>>> complete;  // completed sets
+  };
+  std::vector<Pending> pending;        // per input
+  std::vector<Message> latest;         // per input (latest policy)
+  std::vector<std::int64_t> latest_at; // arrival time (run clock) per latest input
+  std::vector<InputPolicy> policy;     // effective policy per input (link override applied)
+  std::size_t queue_inputs = 0;        // connected queue/collect inputs
+
+  // Counters.
+  std::atomic<std::uint64_t> calls{0}, msgs_in{0}, msgs_out{0};
+  std::atomic<std::int64_t> total_ns{0}, max_ns{0};
+  std::atomic<int> state{static_cast<int>(NodeState::Idle)};
+  std::atomic<double> progress{0};
+  std::atomic<std::uint64_t> source_seq{0};
+  std::mutex msg_mutex;
+  std::string message;
+  bool warned = false;
+  bool failed = false;
+};
+
+// [SECTION] Impl --------------------------------------------------------------------------------
+
+struct Executor::Impl {
+  RunOptions opts;
+  Graph graph;
+  std::vector<std::unique_ptr<NodeRt>> nodes;  // graph order
+  std::vector<NodeRt*> topo;                   // topological order
+  std::unordered_map<std::string, NodeRt*> by_id;
+  std::unique_ptr<tbb::flow::graph> flow_graph;
+  std::atomic<bool> stopping{false};
+  std::atomic<bool> stop_requested{false};
+  std::mutex fail_mutex;
+  std::string failed_node, fail_message;
+  std::int64_t t0 = 0;
+  std::vector<Problem> configure_problems;
+  bool ran = false;
+
+  std::int64_t now() const { return steady_ns() - t0; }
+
+  void fail(NodeRt& n, const std::string& what) {
+    {
+      std::lock_guard lock(n.msg_mutex);
+      n.message = what;
+      n.failed = true;
+    }
+    n.state = static_cast<int>(NodeState::Error);
+    {
+      std::lock_guard lock(fail_mutex);
+      if (failed_node.empty()) {
+        failed_node = n.id;
+        fail_message = what;
+      }
+    }
+    stopping = true;
+    if (flow_graph) flow_graph->cancel();
+  }
+
+  void deliver(NodeRt& t, std::size_t input, const Message& m);
+  void try_fire_locked(NodeRt& t, std::vector<Firing>& out);
+  void fire(NodeRt& n, const Firing& f);
+  void run_source(NodeRt& n);
+  void build_flow();
+};
+
+// [SECTION] Context -----------------------------------------------------------------------------
+
+namespace {
+
+class ContextImpl final : public Context {
+ public:
+  ContextImpl(Executor::Impl& ex, NodeRt& n, const Firing* f) : ex_(ex), n_(n), f_(f) {}
+
+  const std::string& node_id() const override { return n_.id; }
+  const Params& params() const override { return n_.params; }
+  const std::filesystem::path& out_dir() const override { return ex_.opts.out_dir; }
+  const NodeDecl& decl() const override { return *n_.decl; }
+
+  const Message& input(std::size_t i) const override {
+    if (i >= n_.decl->inputs.size())
+      throw std::out_of_range("node '" + n_.id + "': input index " + std::to_string(i) +
+                              " out of range");
+    if (f_ == nullptr) return empty_;
+    if (!f_->bundle) return i == 0 ? f_->single : empty_;
+    return f_->bundle->inputs[i];
+  }
+  std::span<const Message> input_set(std::size_t i) const override {
+    if (f_ && f_->bundle && i < f_->bundle->sets.size()) return f_->bundle->sets[i];
+    if (f_ && !f_->bundle && i == 0) return {&f_->single, 1};
+    return {};
+  }
+  bool is_stale(std::size_t i) const override {
+    return f_ && f_->bundle && i < f_->bundle->stale.size() && f_->bundle->stale[i];
+  }
+  const Message& trigger() const override {
+    if (f_ == nullptr) return empty_;
+    if (!f_->bundle) return f_->single;
+    // The first queue input's message, else the first non-empty one.
+    for (std::size_t i = 0; i < f_->bundle->inputs.size(); ++i)
+      if (n_.policy[i] == InputPolicy::Queue && !f_->bundle->inputs[i].empty())
+        return f_->bundle->inputs[i];
+    for (std::size_t i = 0; i < f_->bundle->sets.size(); ++i)
+      if (!f_->bundle->sets[i].empty()) return f_->bundle->sets[i].front();
+    for (const auto& m : f_->bundle->inputs)
+      if (!m.empty()) return m;
+    return empty_;
+  }
+
+  void emit(std::size_t o, Message m) override {
+    const Message& t = trigger();
+    EmitMeta meta;
+    if (!t.empty()) {
+      meta.timestamp_ns = t.timestamp_ns;
+      meta.seq = t.seq;
+      meta.set = t.set;
+    } else {
+      meta.timestamp_ns = ex_.now();
+      meta.seq = n_.source_seq++;
+    }
+    emit(o, std::move(m), meta);
+  }
+  void emit(std::size_t o, Message m, const EmitMeta& meta) override {
+    if (o >= n_.out_targets.size())
+      throw std::out_of_range("node '" + n_.id + "': output index " + std::to_string(o) +
+                              " out of range");
+    if (m.empty())
+      throw std::logic_error("node '" + n_.id + "': emitted an empty message on '" +
+                             n_.decl->outputs[o].name + "'");
+    m.timestamp_ns = meta.timestamp_ns;
+    m.seq = meta.seq;
+    m.set = meta.set;
+    m.source = n_.id;
+    n_.msgs_out.fetch_add(1, std::memory_order_relaxed);
+    for (const Target& t : n_.out_targets[o]) ex_.deliver(*t.node, t.input, m);
+  }
+
+  void warn(std::string message) override {
+    std::lock_guard lock(n_.msg_mutex);
+    n_.message = std::move(message);
+    n_.warned = true;
+  }
+  void info(std::string message) override {
+    std::lock_guard lock(n_.msg_mutex);
+    if (!n_.warned) n_.message = std::move(message);
+  }
+  void progress(double fraction) override { n_.progress = std::clamp(fraction, 0.0, 1.0); }
+  bool stop_requested() const override { return ex_.stopping.load(std::memory_order_relaxed); }
+  std::int64_t now_ns() const override { return ex_.now(); }
+
+ private:
+  Executor::Impl& ex_;
+  NodeRt& n_;
+  const Firing* f_;
+  Message empty_;
+};
+
+}  // namespace
+
+// [SECTION] Gate --------------------------------------------------------------------------------
+
+void Executor::Impl::deliver(NodeRt& t, std::size_t input, const Message& m) {
+  if (stopping.load(std::memory_order_relaxed)) return;
+  t.msgs_in.fetch_add(1, std::memory_order_relaxed);
+  if (t.direct) {
+    t.flow->try_put(Firing{m, nullptr});
+    return;
+  }
+  std::vector<Firing> ready;
+  {
+    std::lock_guard lock(t.gate_mutex);
+    const InputDecl& d = t.decl->inputs[input];
+    if (t.policy[input] == InputPolicy::Latest) {
+      t.latest[input] = m;
+      t.latest_at[input] = now();
+      if (t.queue_inputs == 0) {
+        // Only latest inputs: fire on every arrival once each connected required input has had
+        // a value.
+        bool all = true;
+        for (std::size_t i = 0; i < t.latest.size(); ++i)
+          if (t.input_connected[i] && !t.decl->inputs[i].optional && t.latest[i].empty())
+            all = false;
+        if (all) {
+          auto b = std::make_shared<Bundle>();
+          b->inputs = t.latest;
+          b->sets.resize(t.latest.size());
+          b->stale.assign(t.latest.size(), 0);
+          ready.push_back(Firing{{}, std::move(b)});
+        }
+      } else {
+        try_fire_locked(t, ready);
+      }
+    } else if (d.collect_set) {
+      auto& p = t.pending[input];
+      if (!m.set.in_set()) {
+        p.complete.emplace_back(m.seq, std::vector<Message>{m});
+      } else {
+        auto& v = p.sets[m.set.id];
+        v.push_back(m);
+        if (static_cast<std::int32_t>(v.size()) >= m.set.size) {
+          std::sort(v.begin(), v.end(),
+                    [](const Message& a, const Message& b) { return a.set.index < b.set.index; });
+          p.complete.emplace_back(m.set.id, std::move(v));
+          p.sets.erase(m.set.id);
+        }
+      }
+      try_fire_locked(t, ready);
+    } else {
+      t.pending[input].fifo.push_back(m);
+      try_fire_locked(t, ready);
+    }
+  }
+  for (auto& f : ready) t.flow->try_put(std::move(f));
+}
+
+// Called with the gate locked: moves every complete firing into `out`.
+void Executor::Impl::try_fire_locked(NodeRt& t, std::vector<Firing>& out) {
+  const std::size_t n_in = t.decl->inputs.size();
+  for (std::size_t i = 0; i < n_in; ++i)
+    if (t.input_connected[i] && t.policy[i] == InputPolicy::Latest &&
+        !t.decl->inputs[i].optional && t.latest[i].empty())
+      return;  // a required latest input has not had a value yet
+  for (;;) {
+    // Key of the oldest waiting item on each queue input.
+    std::vector<std::size_t> qs;
+    for (std::size_t i = 0; i < n_in; ++i)
+      if (t.input_connected[i] && t.policy[i] == InputPolicy::Queue) qs.push_back(i);
+    if (qs.empty()) return;
+    auto empty_at = [&](std::size_t i) {
+      return t.decl->inputs[i].collect_set ? t.pending[i].complete.empty()
+                                           : t.pending[i].fifo.empty();
+    };
+    for (std::size_t i : qs)
+      if (empty_at(i)) return;
+    // Match by key: with several queue inputs, every input must hold the same key (sequence
+    // number, or set id for collect inputs). Choose the smallest head key; inputs whose head is
+    // older than any other input's head can never match and are dropped... no: we search each
+    // input for the key instead, so out-of-order arrivals still match.
+    std::uint64_t key = 0;
+    bool have_key = false;
+    if (qs.size() == 1) {
+      have_key = true;
+    } else {
+      // Find a key present on every queue input (scan the first input's items in order).
+      const std::size_t i0 = qs[0];
+      auto key_of = [&](std::size_t i, std::size_t k) -> std::uint64_t {
+        return t.decl->inputs[i].collect_set ? t.pending[i].complete[k].first
+                                             : t.pending[i].fifo[k].seq;
+      };
+      auto count_of = [&](std::size_t i) {
+        return t.decl->inputs[i].collect_set ? t.pending[i].complete.size()
+                                             : t.pending[i].fifo.size();
+      };
+      for (std::size_t k = 0; k < count_of(i0) && !have_key; ++k) {
+        const std::uint64_t cand = key_of(i0, k);
+        bool everywhere = true;
+        for (std::size_t qi = 1; qi < qs.size() && everywhere; ++qi) {
+          bool found = false;
+          for (std::size_t kk = 0; kk < count_of(qs[qi]) && !found; ++kk)
+            found = key_of(qs[qi], kk) == cand;
+          everywhere = found;
+        }
+        if (everywhere) {
+          key = cand;
+          have_key = true;
+        }
+      }
+      if (!have_key) return;
+    }
+    auto b = std::make_shared<Bundle>();
+    b->inputs.resize(n_in);
+    b->sets.resize(n_in);
+    b->stale.assign(n_in, 0);
+    for (std::size_t i : qs) {
+      auto& p = t.pending[i];
+      if (t.decl->inputs[i].collect_set) {
+        auto it = qs.size() == 1 ? p.complete.begin()
+                                 : std::find_if(p.complete.begin(), p.complete.end(),
+                                                [&](auto& c) { return c.first == key; });
+        b->sets[i] = std::move(it->second);
+        b->inputs[i] = b->sets[i].front();
+        p.complete.erase(it);
+      } else {
+        auto it = qs.size() == 1 ? p.fifo.begin()
+                                 : std::find_if(p.fifo.begin(), p.fifo.end(),
+                                                [&](auto& m) { return m.seq == key; });
+        b->inputs[i] = std::move(*it);
+        p.fifo.erase(it);
+      }
+    }
+    const std::int64_t now_ns = now();
+    for (std::size_t i = 0; i < n_in; ++i)
+      if (t.policy[i] == InputPolicy::Latest) {
+        b->inputs[i] = t.latest[i];
+        const double max_age = t.decl->inputs[i].max_age_s;
+        b->stale[i] = max_age > 0 && !t.latest[i].empty() &&
+                      (now_ns - t.latest_at[i]) > static_cast<std::int64_t>(max_age * 1e9);
+      }
+    out.push_back(Firing{{}, std::move(b)});
+  }
+}
+
+// [SECTION] Run ---------------------------------------------------------------------------------
+
+void Executor::Impl::fire(NodeRt& n, const Firing& f) {
+  if (stopping.load(std::memory_order_relaxed)) return;
+  n.state.store(static_cast<int>(NodeState::Running), std::memory_order_relaxed);
+  ContextImpl ctx(*this, n, &f);
+  const std::int64_t a = steady_ns();
+  try {
+    n.node->process(ctx);
+  } catch (const std::exception& e) {
+    fail(n, e.what());
+  } catch (...) {
+    fail(n, "unknown exception");
+  }
+  const std::int64_t dt = steady_ns() - a;
+  n.calls.fetch_add(1, std::memory_order_relaxed);
+  n.total_ns.fetch_add(dt, std::memory_order_relaxed);
+  std::int64_t prev = n.max_ns.load(std::memory_order_relaxed);
+  while (dt > prev && !n.max_ns.compare_exchange_weak(prev, dt, std::memory_order_relaxed)) {
+  }
+}
+
+void Executor::Impl::run_source(NodeRt& n) {
+  n.state = static_cast<int>(NodeState::Running);
+  ContextImpl ctx(*this, n, nullptr);
+  try {
+    for (;;) {
+      if (stopping.load(std::memory_order_relaxed)) break;
+      const std::int64_t a = steady_ns();
+      const bool more = n.node->generate(ctx);
+      const std::int64_t dt = steady_ns() - a;
+      n.calls.fetch_add(1, std::memory_order_relaxed);
+      n.total_ns.fetch_add(dt, std::memory_order_relaxed);
+      if (dt > n.max_ns.load(std::memory_order_relaxed)) n.max_ns = dt;
+      if (!more) break;
+    }
+  } catch (const std::exception& e) {
+    fail(n, e.what());
+  } catch (...) {
+    fail(n, "unknown exception");
+  }
+}
+
+void Executor::Impl::build_flow() {
+  flow_graph = std::make_unique<tbb::flow::graph>();
+  for (auto& up : nodes) {
+    NodeRt* n = up.get();
+    if (n->decl->is_source) {
+      n->source_flow = std::make_unique<SourceNode>(
+          *flow_graph, tbb::flow::serial, [this, n](tbb::flow::continue_msg) {
+            run_source(*n);
+            return tbb::flow::continue_msg();
+          });
+    } else {
+      const std::size_t conc =
+          n->decl->concurrency == Concurrency::Parallel ? tbb::flow::unlimited : tbb::flow::serial;
+      n->flow = std::make_unique<FlowNode>(*flow_graph, conc, [this, n](const Firing& f) {
+        fire(*n, f);
+        return tbb::flow::continue_msg();
+      });
+    }
+  }
+}
+
+Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_unique<Impl>()) {
+  auto problems = graph.validate();
+  if (!problems.empty()) throw GraphInvalid(std::move(problems));
+  Impl& I = *impl_;
+  I.opts = std::move(options);
+  I.graph = graph;
+  auto& reg = NodeRegistry::instance();
+  for (const auto& inst : graph.nodes()) {
+    auto n = std::make_unique<NodeRt>();
+    n->id = inst.id;
+    n->decl = reg.find(inst.type);
+    n->node = n->decl->factory();
+    n->params = Params(*n->decl, inst.params, graph.base_dir());
+    const std::size_t n_in = n->decl->inputs.size();
+    n->out_targets.resize(n->decl->outputs.size());
+    n->input_connected.assign(n_in, 0);
+    n->pending.resize(n_in);
+    n->latest.resize(n_in);
+    n->latest_at.assign(n_in, 0);
+    for (const auto& in : n->decl->inputs) n->policy.push_back(in.policy);
+    I.by_id[n->id] = n.get();
+    I.nodes.push_back(std::move(n));
+  }
+  for (const auto& l : graph.links()) {
+    NodeRt* a = I.by_id.at(l.from.node);
+    NodeRt* b = I.by_id.at(l.to.node);
+    const auto oi = static_cast<std::size_t>(a->decl->output_index(l.from.port));
+    const auto ii = static_cast<std::size_t>(b->decl->input_index(l.to.port));
+    a->out_targets[oi].push_back(Target{b, ii});
+    b->input_connected[ii] = 1;
+    if (l.policy) {
+      if (*l.policy == "latest") b->policy[ii] = InputPolicy::Latest;
+      if (*l.policy == "queue" || *l.policy == "drop_oldest") b->policy[ii] = InputPolicy::Queue;
+    }
+  }
+  for (auto& n : I.nodes) {
+    n->queue_inputs = 0;
+    for (std::size_t i = 0; i < n->decl->inputs.size(); ++i)
+      if (n->input_connected[i] && n->policy[i] == InputPolicy::Queue) ++n->queue_inputs;
+    n->direct = n->decl->inputs.size() == 1 && n->input_connected[0] &&
+                n->policy[0] == InputPolicy::Queue && !n->decl->inputs[0].collect_set;
+  }
+  // Topological order (Kahn), for finish().
+  std::unordered_map<NodeRt*, int> indeg;
+  for (auto& n : I.nodes) indeg[n.get()] = 0;
+  for (auto& n : I.nodes)
+    for (auto& ts : n->out_targets)
+      for (auto& t : ts) ++indeg[t.node];
+  std::deque<NodeRt*> q;
+  for (auto& n : I.nodes)
+    if (indeg[n.get()] == 0) q.push_back(n.get());
+  while (!q.empty()) {
+    NodeRt* n = q.front();
+    q.pop_front();
+    I.topo.push_back(n);
+    for (auto& ts : n->out_targets)
+      for (auto& t : ts)
+        if (--indeg[t.node] == 0) q.push_back(t.node);
+  }
+  // Configure (bad params that only the node can judge, missing input files ...).
+  for (auto& n : I.nodes) {
+    try {
+      n->node->configure(n->params);
+    } catch (const std::exception& e) {
+      const NodeInstance* inst = graph.find_node(n->id);
+      const std::string at =
+          inst && inst->json_index >= 0 ? "/nodes/" + std::to_string(inst->json_index) : "";
+      I.configure_problems.push_back(Problem{graph.file().string(), at, n->id, "",
+                                             "node '" + n->id + "' (" + n->decl->type +
+                                                 "): " + e.what()});
+      std::lock_guard lock(n->msg_mutex);
+      n->message = e.what();
+      n->failed = true;
+      n->state = static_cast<int>(NodeState::Error);
+    }
+  }
+}
+
+Executor::~Executor() = default;
+
+void Executor::stop() {
+  impl_->stop_requested = true;
+  impl_->stopping = true;
+  if (impl_->flow_graph) impl_->flow_graph->cancel();
+}
+
+Node* Executor::node(std::string_view id) const {
+  auto it = impl_->by_id.find(std::string(id));
+  return it == impl_->by_id.end() ? nullptr : it->second->node.get();
+}
+
+std::vector<NodeReport> Executor::reports() const {
+  std::vector<NodeReport> r;
+  for (auto& n : impl_->nodes) {
+    NodeReport nr;
+    nr.id = n->id;
+    nr.type = n->decl->type;
+    nr.state = static_cast<NodeState>(n->state.load());
+    {
+      std::lock_guard lock(n->msg_mutex);
+      nr.message = n->message;
+    }
+    nr.calls = n->calls;
+    nr.messages_in = n->msgs_in;
+    nr.messages_out = n->msgs_out;
+    nr.time_ms_total = static_cast<double>(n->total_ns.load()) / 1e6;
+    nr.time_ms_max = static_cast<double>(n->max_ns.load()) / 1e6;
+    nr.progress = n->progress;
+    r.push_back(std::move(nr));
+  }
+  return r;
+}
+
+RunResult Executor::run() {
+  Impl& I = *impl_;
+  RunResult result;
+  if (!I.configure_problems.empty()) {
+    result.status = RunStatus::Invalid;
+    result.problems = I.configure_problems;
+    result.failed_node = I.configure_problems.front().node;
+    result.message = summarize(I.configure_problems);
+    result.nodes = reports();
+    return result;
+  }
+  if (I.ran) throw std::logic_error("Executor::run() called twice");
+  I.ran = true;
+  I.t0 = steady_ns();
+
+  // Progress reporting from a helper thread, never from a worker.
+  std::mutex pm;
+  std::condition_variable pcv;
+  bool done = false;
+  std::thread progress;
+  if (I.opts.on_progress) {
+    progress = std::thread([&] {
+      std::unique_lock lock(pm);
+      while (!pcv.wait_for(lock, I.opts.progress_interval, [&] { return done; })) {
+        lock.unlock();
+        I.opts.on_progress(reports());
+        lock.lock();
+      }
+    });
+  }
+
+  auto body = [&] {
+    I.build_flow();
+    for (auto& n : I.nodes)
+      if (n->source_flow) n->source_flow->try_put(tbb::flow::continue_msg());
+    I.flow_graph->wait_for_all();
+    // finish() in topological order; anything a node emits there drains before the next.
+    for (NodeRt* n : I.topo) {
+      ContextImpl ctx(I, *n, nullptr);
+      try {
+        n->node->finish(ctx);
+      } catch (const std::exception& e) {
+        I.fail(*n, e.what());
+      } catch (...) {
+        I.fail(*n, "unknown exception in finish()");
+      }
+      I.flow_graph->wait_for_all();
+    }
+  };
+  if (I.opts.threads > 0) {
+    tbb::task_arena arena(I.opts.threads);
+    arena.execute(body);
+  } else {
+    body();
+  }
+
+  {
+    std::lock_guard lock(pm);
+    done = true;
+  }
+  pcv.notify_all();
+  if (progress.joinable()) progress.join();
+
+  // Final states, and warnings for messages that never found their match.
+  for (auto& n : I.nodes) {
+    std::size_t unmatched = 0;
+    for (auto& p : n->pending) {
+      unmatched += p.fifo.size() + p.complete.size();
+      for (auto& [id, v] : p.sets) unmatched += v.size();
+    }
+    std::lock_guard lock(n->msg_mutex);
+    if (n->failed) continue;
+    if (unmatched > 0 && !I.stopping) {
+      n->message = std::to_string(unmatched) +
+                   " input message(s) never completed a firing (unmatched sequence numbers or "
+                   "incomplete sets)";
+      n->warned = true;
+    }
+    n->state = static_cast<int>(n->warned ? NodeState::Warning
+                                          : (n->calls > 0 || n->msgs_in > 0 ? NodeState::Done
+                                                                            : NodeState::Idle));
+  }
+  result.wall_ms = static_cast<double>(steady_ns() - I.t0) / 1e6;
+  result.nodes = reports();
+  if (!I.failed_node.empty()) {
+    result.status = RunStatus::Error;
+    result.failed_node = I.failed_node;
+    result.message = "node '" + I.failed_node + "' failed: " + I.fail_message;
+  } else if (I.stop_requested) {
+    result.status = RunStatus::Stopped;
+    result.message = "stopped on request";
+  }
+  return result;
+}
+
+RunResult run_graph(const Graph& graph, RunOptions options) {
+  try {
+    Executor ex(graph, std::move(options));
+    return ex.run();
+  } catch (const GraphInvalid& e) {
+    RunResult r;
+    r.status = RunStatus::Invalid;
+    r.problems = e.problems();
+    r.message = e.what();
+    return r;
+  }
+}
+
+}  // namespace cathflow

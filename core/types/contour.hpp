@@ -1,0 +1,38 @@
+// cathflow/core/types/contour.hpp — contours on image slices (port type `ContourStack`).
+//
+// One ContourStack per cardiac phase: per slice, the closed contours found there (LV
+// endocardium, epicardium, RV ...), each with its B-spline control points and dense samples,
+// in patient coordinates (mm).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/math/linalg.hpp"
+
+namespace cathflow {
+
+struct Contour {
+  std::string label;                // "lv_endo", "lv_epi", "rv_endo", ...
+  std::vector<Vec3> control_points;  // patient mm (closed curve, first point not repeated)
+  std::vector<Vec3> samples;         // dense samples along the curve, patient mm
+  bool converged = true;
+  bool flagged = false;  // left the image, collapsed or self-intersected
+  std::string note;
+};
+
+struct ContourSlice {
+  int slice_index = 0;
+  Vec3 origin;          // a point of the slice plane (patient mm)
+  Vec3 normal{0, 0, 1};  // unit slice normal
+  std::vector<Contour> contours;
+};
+
+struct ContourStack {
+  std::vector<ContourSlice> slices;  // ordered by position along the normal
+  int phase_index = 0;
+  int phase_count = 1;
+  double trigger_time_ms = 0;
+};
+
+}  // namespace cathflow
