@@ -36,6 +36,5 @@ struct CommandRegistrar {
 
 #define CATHFLOW_CLI_CONCAT2(a, b) a##b
 #define CATHFLOW_CLI_CONCAT(a, b) CATHFLOW_CLI_CONCAT2(a, b)
-#define CATHFLOW_CLI_COMMAND(fn)                                                        \
-  static const ::cathflow::cli::CommandRegistrar CATHFLOW_CLI_CONCAT(cathflow_cmd_, \
-                                                                     __COUNTER__)(fn)
+#define CATHFLOW_CLI_COMMAND(fn) \
+  static const ::cathflow::cli::CommandRegistrar CATHFLOW_CLI_CONCAT(cathflow_cmd_, __COUNTER__)(fn)

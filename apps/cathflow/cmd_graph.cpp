@@ -25,19 +25,24 @@ json decl_to_json(const NodeDecl& d) {
   j["concurrency"] = d.concurrency == Concurrency::Parallel ? "parallel" : "serial";
   json ins = json::array();
   for (const auto& i : d.inputs) {
-    json o{{"name", i.name}, {"type", i.type}, {"policy", std::string(to_string(i.policy))},
-           {"doc", i.doc}, {"optional", i.optional}};
+    json o{{"name", i.name},
+           {"type", i.type},
+           {"policy", std::string(to_string(i.policy))},
+           {"doc", i.doc},
+           {"optional", i.optional}};
     if (i.collect_set) o["collect_set"] = true;
     if (i.max_age_s > 0) o["max_age_s"] = i.max_age_s;
     ins.push_back(std::move(o));
   }
   j["inputs"] = std::move(ins);
   json outs = json::array();
-  for (const auto& o : d.outputs) outs.push_back(json{{"name", o.name}, {"type", o.type}, {"doc", o.doc}});
+  for (const auto& o : d.outputs)
+    outs.push_back(json{{"name", o.name}, {"type", o.type}, {"doc", o.doc}});
   j["outputs"] = std::move(outs);
   json ps = json::array();
   for (const auto& p : d.params) {
-    json o{{"name", p.name}, {"type", std::string(to_string(p.type))}, {"default", p.default_value}};
+    json o{
+        {"name", p.name}, {"type", std::string(to_string(p.type))}, {"default", p.default_value}};
     if (p.min) o["min"] = *p.min;
     if (p.max) o["max"] = *p.max;
     if (!p.unit.empty()) o["unit"] = p.unit;
@@ -70,12 +75,13 @@ int list_nodes(bool as_json) {
       std::cout << "  param " << p.name << " : " << to_string(p.type) << " = "
                 << p.default_value.dump();
       if (p.min || p.max)
-        std::cout << " in [" << (p.min ? std::to_string(*p.min) : "-inf") << ", "
-                  << (p.max ? std::to_string(*p.max) : "inf") << "]";
+        std::cout << " in [" << (p.min ? json(*p.min).dump() : "-inf") << ", "
+                  << (p.max ? json(*p.max).dump() : "inf") << "]";
       if (!p.unit.empty()) std::cout << " " << p.unit;
       if (!p.choices.empty()) {
         std::cout << " {";
-        for (std::size_t k = 0; k < p.choices.size(); ++k) std::cout << (k ? "|" : "") << p.choices[k];
+        for (std::size_t k = 0; k < p.choices.size(); ++k)
+          std::cout << (k ? "|" : "") << p.choices[k];
         std::cout << "}";
       }
       std::cout << "  " << p.doc << "\n";
@@ -96,8 +102,8 @@ int validate(const std::string& file) {
     std::cerr << file << ": " << r.problems.size() << " problem(s); the graph is not valid\n";
     return 2;
   }
-  std::cout << file << ": valid (" << r.graph.nodes().size() << " nodes, "
-            << r.graph.links().size() << " links)\n";
+  std::cout << file << ": valid (" << r.graph.nodes().size() << " nodes, " << r.graph.links().size()
+            << " links)\n";
   return 0;
 }
 
@@ -254,7 +260,8 @@ int run(const RunArgs& a) {
     case RunStatus::Ok: {
       std::cerr << a.graph << ": ok in " << static_cast<long long>(res.wall_ms) << " ms\n";
       for (const auto& n : res.nodes)
-        if (n.state == NodeState::Warning) std::cerr << "  warning: node '" << n.id << "': " << n.message << "\n";
+        if (n.state == NodeState::Warning)
+          std::cerr << "  warning: node '" << n.id << "': " << n.message << "\n";
       return 0;
     }
     case RunStatus::Invalid:
@@ -272,15 +279,18 @@ int run(const RunArgs& a) {
 }
 
 Action setup_list_nodes(CLI::App& app) {
-  auto* cmd = app.add_subcommand("list-nodes", "List every registered node type with its ports and params");
+  auto* cmd =
+      app.add_subcommand("list-nodes", "List every registered node type with its ports and params");
   auto as_json = std::make_shared<bool>(false);
-  cmd->add_flag("--json", *as_json, "print a JSON array (type, category, version, doc, inputs, outputs, params)");
+  cmd->add_flag("--json", *as_json,
+                "print a JSON array (type, category, version, doc, inputs, outputs, params)");
   return {cmd, [as_json] { return list_nodes(*as_json); }};
 }
 CATHFLOW_CLI_COMMAND(setup_list_nodes);
 
 Action setup_validate(CLI::App& app) {
-  auto* cmd = app.add_subcommand("validate", "Check a graph file: exit 0 if valid, 2 with one message per problem");
+  auto* cmd = app.add_subcommand(
+      "validate", "Check a graph file: exit 0 if valid, 2 with one message per problem");
   auto file = std::make_shared<std::string>();
   cmd->add_option("GRAPH", *file, "graph file (JSON)")->required();
   return {cmd, [file] { return validate(*file); }};
@@ -302,7 +312,8 @@ Action setup_run(CLI::App& app) {
   cmd->add_option("--set", a->sets, "override a param: NODE.PARAM=VALUE (repeatable)");
   cmd->add_option("--out", a->out, "output folder for the nodes' files");
   cmd->add_option("--report", a->report, "write a JSON run report here");
-  cmd->add_option("--threads", a->threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+  cmd->add_option("--threads", a->threads, "worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024));
   return {cmd, [a] { return run(*a); }};
 }
 CATHFLOW_CLI_COMMAND(setup_run);

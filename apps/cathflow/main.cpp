@@ -14,7 +14,9 @@ static std::vector<Setup>& setups() {
   static std::vector<Setup> s;
   return s;
 }
-void register_command(Setup setup) { setups().push_back(setup); }
+void register_command(Setup setup) {
+  setups().push_back(setup);
+}
 
 }  // namespace cathflow::cli
 

@@ -28,21 +28,30 @@ namespace cathflow {
 
 std::string_view to_string(NodeState s) {
   switch (s) {
-    case NodeState::Idle: return "idle";
-    case NodeState::Running: return "running";
-    case NodeState::Done: return "done";
-    case NodeState::Warning: return "warning";
-    case NodeState::Error: return "error";
+    case NodeState::Idle:
+      return "idle";
+    case NodeState::Running:
+      return "running";
+    case NodeState::Done:
+      return "done";
+    case NodeState::Warning:
+      return "warning";
+    case NodeState::Error:
+      return "error";
   }
   return "?";
 }
 
 std::string_view to_string(RunStatus s) {
   switch (s) {
-    case RunStatus::Ok: return "ok";
-    case RunStatus::Error: return "error";
-    case RunStatus::Stopped: return "stopped";
-    case RunStatus::Invalid: return "invalid";
+    case RunStatus::Ok:
+      return "ok";
+    case RunStatus::Error:
+      return "error";
+    case RunStatus::Stopped:
+      return "stopped";
+    case RunStatus::Invalid:
+      return "invalid";
   }
   return "?";
 }
@@ -95,9 +104,9 @@ GraphInvalid::GraphInvalid(std::vector<Problem> problems)
 namespace {
 
 struct Bundle {
-  std::vector<Message> inputs;              // one per declared input (empty when absent)
-  std::vector<std::vector<Message>> sets;   // per input: the set, for collect inputs
-  std::vector<char> stale;                  // per input
+  std::vector<Message> inputs;             // one per declared input (empty when absent)
+  std::vector<std::vector<Message>> sets;  // per input: the set, for collect inputs
+  std::vector<char> stale;                 // per input
 };
 
 struct Firing {
@@ -106,7 +115,6 @@ struct Firing {
 };
 
 using FlowNode = tbb::flow::function_node<Firing, tbb::flow::continue_msg, tbb::flow::queueing>;
-using SourceNode = tbb::flow::function_node<tbb::flow::continue_msg, tbb::flow::continue_msg>;
 
 std::int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -129,7 +137,6 @@ struct NodeRt {
   std::unique_ptr<Node> node;
   Params params;
   std::unique_ptr<FlowNode> flow;
-  std::unique_ptr<SourceNode> source_flow;
   std::vector<std::vector<Target>> out_targets;  // per output
   std::vector<char> input_connected;             // per input
   bool direct = false;  // one plain queue input: messages go straight to the flow node
@@ -137,15 +144,15 @@ struct NodeRt {
   // Gate state (multi-input or special inputs).
   std::mutex gate_mutex;
   struct Pending {
-    std::deque<Message> fifo;                        // plain queue input
+    std::deque<Message> fifo;                            // plain queue input
     std::map<std::uint64_t, std::vector<Message>> sets;  // collect input: set id -> messages
     std::deque<std::pair<std::uint64_t, std::vector<Message>>> complete;  // completed sets
   };
-  std::vector<Pending> pending;        // per input
-  std::vector<Message> latest;         // per input (latest policy)
-  std::vector<std::int64_t> latest_at; // arrival time (run clock) per latest input
-  std::vector<InputPolicy> policy;     // effective policy per input (link override applied)
-  std::size_t queue_inputs = 0;        // connected queue/collect inputs
+  std::vector<Pending> pending;         // per input
+  std::vector<Message> latest;          // per input (latest policy)
+  std::vector<std::int64_t> latest_at;  // arrival time (run clock) per latest input
+  std::vector<InputPolicy> policy;      // effective policy per input (link override applied)
+  std::size_t queue_inputs = 0;         // connected queue/collect inputs
 
   // Counters.
   std::atomic<std::uint64_t> calls{0}, msgs_in{0}, msgs_out{0};
@@ -199,8 +206,10 @@ struct Executor::Impl {
   void deliver(NodeRt& t, std::size_t input, const Message& m);
   void try_fire_locked(NodeRt& t, std::vector<Firing>& out);
   void fire(NodeRt& n, const Firing& f);
-  void run_source(NodeRt& n);
+  void source_step(NodeRt& n);
+  void schedule_source(NodeRt& n);
   void build_flow();
+  tbb::task_arena* arena = nullptr;
 };
 
 // [SECTION] Context -----------------------------------------------------------------------------
@@ -356,8 +365,8 @@ void Executor::Impl::deliver(NodeRt& t, std::size_t input, const Message& m) {
 void Executor::Impl::try_fire_locked(NodeRt& t, std::vector<Firing>& out) {
   const std::size_t n_in = t.decl->inputs.size();
   for (std::size_t i = 0; i < n_in; ++i)
-    if (t.input_connected[i] && t.policy[i] == InputPolicy::Latest &&
-        !t.decl->inputs[i].optional && t.latest[i].empty())
+    if (t.input_connected[i] && t.policy[i] == InputPolicy::Latest && !t.decl->inputs[i].optional &&
+        t.latest[i].empty())
       return;  // a required latest input has not had a value yet
   for (;;) {
     // Key of the oldest waiting item on each queue input.
@@ -461,38 +470,41 @@ void Executor::Impl::fire(NodeRt& n, const Firing& f) {
   }
 }
 
-void Executor::Impl::run_source(NodeRt& n) {
-  n.state = static_cast<int>(NodeState::Running);
-  ContextImpl ctx(*this, n, nullptr);
-  try {
-    for (;;) {
-      if (stopping.load(std::memory_order_relaxed)) break;
+// One generate() call per task. The next call is *enqueued* (the arena's FIFO queue), behind the
+// downstream work the call just spawned, so a fast source does not flood memory with a whole
+// stream before anything downstream runs, and a failure downstream stops it after one batch.
+void Executor::Impl::source_step(NodeRt& n) {
+  if (!stopping.load(std::memory_order_relaxed)) {
+    n.state = static_cast<int>(NodeState::Running);
+    ContextImpl ctx(*this, n, nullptr);
+    bool more = false;
+    try {
       const std::int64_t a = steady_ns();
-      const bool more = n.node->generate(ctx);
+      more = n.node->generate(ctx);
       const std::int64_t dt = steady_ns() - a;
       n.calls.fetch_add(1, std::memory_order_relaxed);
       n.total_ns.fetch_add(dt, std::memory_order_relaxed);
       if (dt > n.max_ns.load(std::memory_order_relaxed)) n.max_ns = dt;
-      if (!more) break;
+    } catch (const std::exception& e) {
+      fail(n, e.what());
+    } catch (...) {
+      fail(n, "unknown exception");
     }
-  } catch (const std::exception& e) {
-    fail(n, e.what());
-  } catch (...) {
-    fail(n, "unknown exception");
+    if (more && !stopping.load(std::memory_order_relaxed)) schedule_source(n);
   }
+  flow_graph->release_wait();
+}
+
+void Executor::Impl::schedule_source(NodeRt& n) {
+  flow_graph->reserve_wait();
+  arena->enqueue([this, np = &n] { source_step(*np); });
 }
 
 void Executor::Impl::build_flow() {
   flow_graph = std::make_unique<tbb::flow::graph>();
   for (auto& up : nodes) {
     NodeRt* n = up.get();
-    if (n->decl->is_source) {
-      n->source_flow = std::make_unique<SourceNode>(
-          *flow_graph, tbb::flow::serial, [this, n](tbb::flow::continue_msg) {
-            run_source(*n);
-            return tbb::flow::continue_msg();
-          });
-    } else {
+    if (!n->decl->is_source) {
       const std::size_t conc =
           n->decl->concurrency == Concurrency::Parallel ? tbb::flow::unlimited : tbb::flow::serial;
       n->flow = std::make_unique<FlowNode>(*flow_graph, conc, [this, n](const Firing& f) {
@@ -570,9 +582,9 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
       const NodeInstance* inst = graph.find_node(n->id);
       const std::string at =
           inst && inst->json_index >= 0 ? "/nodes/" + std::to_string(inst->json_index) : "";
-      I.configure_problems.push_back(Problem{graph.file().string(), at, n->id, "",
-                                             "node '" + n->id + "' (" + n->decl->type +
-                                                 "): " + e.what()});
+      I.configure_problems.push_back(
+          Problem{graph.file().string(), at, n->id, "",
+                  "node '" + n->id + "' (" + n->decl->type + "): " + e.what()});
       std::lock_guard lock(n->msg_mutex);
       n->message = e.what();
       n->failed = true;
@@ -650,7 +662,7 @@ RunResult Executor::run() {
   auto body = [&] {
     I.build_flow();
     for (auto& n : I.nodes)
-      if (n->source_flow) n->source_flow->try_put(tbb::flow::continue_msg());
+      if (n->decl->is_source) I.schedule_source(*n);
     I.flow_graph->wait_for_all();
     // finish() in topological order; anything a node emits there drains before the next.
     for (NodeRt* n : I.topo) {
@@ -665,12 +677,12 @@ RunResult Executor::run() {
       I.flow_graph->wait_for_all();
     }
   };
-  if (I.opts.threads > 0) {
-    tbb::task_arena arena(I.opts.threads);
-    arena.execute(body);
-  } else {
-    body();
-  }
+  // An explicit arena: its size is the thread count asked for (TBB's global_control still caps
+  // it), and source steps are enqueued into it.
+  tbb::task_arena arena(I.opts.threads > 0 ? I.opts.threads : tbb::task_arena::automatic);
+  I.arena = &arena;
+  arena.execute(body);
+  I.arena = nullptr;
 
   {
     std::lock_guard lock(pm);
@@ -694,9 +706,9 @@ RunResult Executor::run() {
                    "incomplete sets)";
       n->warned = true;
     }
-    n->state = static_cast<int>(n->warned ? NodeState::Warning
-                                          : (n->calls > 0 || n->msgs_in > 0 ? NodeState::Done
-                                                                            : NodeState::Idle));
+    n->state = static_cast<int>(
+        n->warned ? NodeState::Warning
+                  : (n->calls > 0 || n->msgs_in > 0 ? NodeState::Done : NodeState::Idle));
   }
   result.wall_ms = static_cast<double>(steady_ns() - I.t0) / 1e6;
   result.nodes = reports();

@@ -41,8 +41,8 @@ std::string_view to_string(RunStatus s);
 
 struct RunResult {
   RunStatus status = RunStatus::Ok;
-  std::string failed_node;  // first node that failed
-  std::string message;      // its message, or the validation summary
+  std::string failed_node;        // first node that failed
+  std::string message;            // its message, or the validation summary
   std::vector<Problem> problems;  // when Invalid
   std::vector<NodeReport> nodes;  // in graph order
   double wall_ms = 0;
@@ -53,8 +53,8 @@ struct RunResult {
 };
 
 struct RunOptions {
-  int threads = 0;                      // 0 = TBB's default
-  std::filesystem::path out_dir;        // `--out`
+  int threads = 0;                // 0 = TBB's default
+  std::filesystem::path out_dir;  // `--out`
   /// Called from a helper thread about every `progress_interval` while the run goes on.
   std::function<void(const std::vector<NodeReport>&)> on_progress;
   std::chrono::milliseconds progress_interval{500};

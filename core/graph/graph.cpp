@@ -159,8 +159,8 @@ ConnectCheck Graph::can_connect(const PortRef& from, const PortRef& to) const {
     if (db->find_output(to.port))
       return {false, "'" + to.str() + "' is an output; a link ends at an input (inputs are: " +
                          input_names(*db) + ")"};
-    return {false, "node '" + b->id + "' has no input '" + to.port +
-                       "'; inputs are: " + input_names(*db)};
+    return {false,
+            "node '" + b->id + "' has no input '" + to.port + "'; inputs are: " + input_names(*db)};
   }
   if (!PortTypeRegistry::compatible(out->type, in->type))
     return {false, "type mismatch: output '" + from.str() + "' is " + out->type + ", input '" +
@@ -186,7 +186,8 @@ ConnectCheck Graph::can_connect(const PortRef& from, const PortRef& to) const {
 
 Link& Graph::add_link(const PortRef& from, const PortRef& to) {
   const ConnectCheck c = can_connect(from, to);
-  if (!c) throw std::invalid_argument("cannot link " + from.str() + " -> " + to.str() + ": " + c.reason);
+  if (!c)
+    throw std::invalid_argument("cannot link " + from.str() + " -> " + to.str() + ": " + c.reason);
   links_.push_back(Link{from, to, std::nullopt, -1});
   return links_.back();
 }
@@ -194,8 +195,10 @@ Link& Graph::add_link(const PortRef& from, const PortRef& to) {
 Link& Graph::add_link(std::string_view from, std::string_view to) {
   auto f = PortRef::parse(from);
   auto t = PortRef::parse(to);
-  if (!f) throw std::invalid_argument("link source '" + std::string(from) + "': expected 'node.port'");
-  if (!t) throw std::invalid_argument("link target '" + std::string(to) + "': expected 'node.port'");
+  if (!f)
+    throw std::invalid_argument("link source '" + std::string(from) + "': expected 'node.port'");
+  if (!t)
+    throw std::invalid_argument("link target '" + std::string(to) + "': expected 'node.port'");
   return add_link(*f, *t);
 }
 
@@ -211,8 +214,8 @@ std::string check_param_value(const ParamDecl& d, const json& v) {
     if ((d.min && x < *d.min) || (d.max && x > *d.max)) {
       std::string lo = d.min ? format_number(*d.min) : "-inf";
       std::string hi = d.max ? format_number(*d.max) : "inf";
-      return "expected a value in [" + lo + ", " + hi + "]" +
-             (d.unit.empty() ? "" : " " + d.unit) + ", found " + format_number(x);
+      return "expected a value in [" + lo + ", " + hi + "]" + (d.unit.empty() ? "" : " " + d.unit) +
+             ", found " + format_number(x);
     }
     return {};
   };
@@ -404,10 +407,9 @@ std::vector<Problem> Graph::validate() const {
     }
     if (out && in && !PortTypeRegistry::compatible(out->type, in->type))
       add(at, b->id, l.to.port,
-          lname + ": type mismatch: output '" + l.from.str() + "' is " + out->type +
-              ", input '" + l.to.str() + "' expects " + in->type);
-    if (l.from.node == l.to.node)
-      add(at, a->id, "", lname + ": a node cannot link to itself");
+          lname + ": type mismatch: output '" + l.from.str() + "' is " + out->type + ", input '" +
+              l.to.str() + "' expects " + in->type);
+    if (l.from.node == l.to.node) add(at, a->id, "", lname + ": a node cannot link to itself");
     if (l.policy && *l.policy != "queue" && *l.policy != "latest" && *l.policy != "drop_oldest")
       add(at.empty() ? at : at + "/policy", b->id, l.to.port,
           lname + ": policy: expected one of queue, latest, drop_oldest, found \"" + *l.policy +
@@ -456,8 +458,8 @@ std::vector<Problem> Graph::validate() const {
         if (reported.insert(key).second) {
           cyc.push_back(v);
           const NodeInstance* vn = find_node(v);
-          add(vn ? where(*vn) : "", v, "", "cycle: " + join(cyc, " -> ") +
-                                               " (graphs must be acyclic)");
+          add(vn ? where(*vn) : "", v, "",
+              "cycle: " + join(cyc, " -> ") + " (graphs must be acyclic)");
         }
       } else if (colour[v] == 0) {
         dfs(v);
@@ -484,7 +486,8 @@ std::string Graph::dump_dot() const {
     return r + "\"";
   };
   std::ostringstream o;
-  o << "digraph cathflow {\n  rankdir=LR;\n  node [shape=box, style=rounded, fontname=\"Helvetica\"];\n";
+  o << "digraph cathflow {\n  rankdir=LR;\n  node [shape=box, style=rounded, "
+       "fontname=\"Helvetica\"];\n";
   for (const auto& n : nodes_) {
     // The label keeps Graphviz's own "\\n" line break, so it is assembled from escaped parts.
     std::string label = q(n.id);
@@ -497,8 +500,8 @@ std::string Graph::dump_dot() const {
     if (const auto* a = find_node(l.from.node))
       if (const auto* d = NodeRegistry::instance().find(a->type))
         if (const auto* out = d->find_output(l.from.port)) type = out->type;
-    o << "  " << q(l.from.node) << " -> " << q(l.to.node) << " [label="
-      << q(l.from.port + " -> " + l.to.port + (type.empty() ? "" : " (" + type + ")"))
+    o << "  " << q(l.from.node) << " -> " << q(l.to.node)
+      << " [label=" << q(l.from.port + " -> " + l.to.port + (type.empty() ? "" : " (" + type + ")"))
       << (l.policy && *l.policy == "latest" ? ", style=dashed" : "") << "];\n";
   }
   o << "}\n";

@@ -33,8 +33,8 @@ struct NodeInstance {
 };
 
 struct Link {
-  PortRef from;  // an output
-  PortRef to;    // an input
+  PortRef from;                       // an output
+  PortRef to;                         // an input
   std::optional<std::string> policy;  // per-link override: "queue", "latest", "drop_oldest"
   int json_index = -1;
 };

@@ -125,8 +125,8 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
   const std::string fname = file.string();
   r.graph.set_file(file);
   auto add = [&](std::string path, std::string msg, std::string node = {}, std::string item = {}) {
-    r.problems.push_back(Problem{fname, std::move(path), std::move(node), std::move(item),
-                                 std::move(msg)});
+    r.problems.push_back(
+        Problem{fname, std::move(path), std::move(node), std::move(item), std::move(msg)});
   };
 
   json j;
@@ -161,10 +161,9 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
   const int version = j["version"].get<int>();
   r.file_version = version;
   if (version > Graph::kFormatVersion) {
-    add("/version", "format version " + std::to_string(version) +
-                        " is newer than this cathflow supports (" +
-                        std::to_string(Graph::kFormatVersion) +
-                        "); use a newer cathflow to open this file");
+    add("/version",
+        "format version " + std::to_string(version) + " is newer than this cathflow supports (" +
+            std::to_string(Graph::kFormatVersion) + "); use a newer cathflow to open this file");
     return r;
   }
   if (version < 0) {
@@ -187,9 +186,9 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
 
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (!kTopKeys.count(it.key()))
-      add("/" + it.key(), "unknown top-level key '" + it.key() + "'; keys are: " +
-                              key_list(kTopKeys, {"format", "version", "doc", "nodes", "links",
-                                                  "ui", "meta"}));
+      add("/" + it.key(),
+          "unknown top-level key '" + it.key() + "'; keys are: " +
+              key_list(kTopKeys, {"format", "version", "doc", "nodes", "links", "ui", "meta"}));
     else if (it.key() == "doc" || it.key() == "ui" || it.key() == "meta")
       r.graph.extra()[it.key()] = it.value();
   }
@@ -216,13 +215,14 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
         ok = false;
       }
       if (!n.contains("type") || !n["type"].is_string()) {
-        add(at + "/type", n.contains("type")
-                              ? "expected a node type string such as \"core.Counter\", found " +
-                                    kind(n["type"])
-                              : "missing node \"type\"");
+        add(at + "/type",
+            n.contains("type")
+                ? "expected a node type string such as \"core.Counter\", found " + kind(n["type"])
+                : "missing node \"type\"");
         ok = false;
       }
-      const std::string id = n.contains("id") && n["id"].is_string() ? n["id"].get<std::string>() : "";
+      const std::string id =
+          n.contains("id") && n["id"].is_string() ? n["id"].get<std::string>() : "";
       for (auto it = n.begin(); it != n.end(); ++it)
         if (!kNodeKeys.count(it.key()))
           add(at + "/" + it.key(),
@@ -230,7 +230,8 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
                   "'; keys are: " + key_list(kNodeKeys, {"id", "type", "params", "ui", "doc"}),
               id);
       if (n.contains("params") && !n["params"].is_object()) {
-        add(at + "/params", "node '" + id + "': params: expected an object, found " + kind(n["params"]), id);
+        add(at + "/params",
+            "node '" + id + "': params: expected an object, found " + kind(n["params"]), id);
         ok = false;
       }
       if (n.contains("ui") && !n["ui"].is_object()) {
@@ -239,8 +240,10 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
       }
       if (!ok) continue;
       if (auto f = first_at.find(id); f != first_at.end()) {
-        add(at + "/id", "duplicate node id '" + id + "' (first defined at /nodes/" +
-                            std::to_string(f->second) + ")", id);
+        add(at + "/id",
+            "duplicate node id '" + id + "' (first defined at /nodes/" + std::to_string(f->second) +
+                ")",
+            id);
         continue;
       }
       first_at[id] = static_cast<int>(i);
@@ -253,7 +256,8 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
         if (n["doc"].is_string())
           inst.doc = n["doc"].get<std::string>();
         else
-          add(at + "/doc", "node '" + id + "': doc: expected a string, found " + kind(n["doc"]), id);
+          add(at + "/doc", "node '" + id + "': doc: expected a string, found " + kind(n["doc"]),
+              id);
       }
       inst.json_index = static_cast<int>(i);
       r.graph.nodes().push_back(std::move(inst));
@@ -270,12 +274,15 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
         const std::string at = "/links/" + std::to_string(i);
         const json& l = links[i];
         if (!l.is_object()) {
-          add(at, "expected a link object {\"from\": \"node.output\", \"to\": \"node.input\"}, found " + kind(l));
+          add(at,
+              "expected a link object {\"from\": \"node.output\", \"to\": \"node.input\"}, found " +
+                  kind(l));
           continue;
         }
         for (auto it = l.begin(); it != l.end(); ++it)
           if (!kLinkKeys.count(it.key()))
-            add(at + "/" + it.key(), "unknown link key '" + it.key() + "'; keys are: from, to, policy");
+            add(at + "/" + it.key(),
+                "unknown link key '" + it.key() + "'; keys are: from, to, policy");
         Link link;
         link.json_index = static_cast<int>(i);
         bool ok = true;
@@ -300,7 +307,8 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
         }
         if (l.contains("policy")) {
           if (!l["policy"].is_string()) {
-            add(at + "/policy", "expected one of queue, latest, drop_oldest, found " + kind(l["policy"]));
+            add(at + "/policy",
+                "expected one of queue, latest, drop_oldest, found " + kind(l["policy"]));
             ok = false;
           } else {
             link.policy = l["policy"].get<std::string>();

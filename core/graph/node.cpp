@@ -8,7 +8,9 @@
 
 namespace cathflow {
 
-std::string_view to_string(InputPolicy p) { return p == InputPolicy::Queue ? "queue" : "latest"; }
+std::string_view to_string(InputPolicy p) {
+  return p == InputPolicy::Queue ? "queue" : "latest";
+}
 
 std::optional<InputPolicy> input_policy_from_string(std::string_view s) {
   if (s == "queue") return InputPolicy::Queue;
@@ -18,13 +20,20 @@ std::optional<InputPolicy> input_policy_from_string(std::string_view s) {
 
 std::string_view to_string(ParamType t) {
   switch (t) {
-    case ParamType::Bool: return "bool";
-    case ParamType::Int: return "int";
-    case ParamType::Float: return "float";
-    case ParamType::String: return "string";
-    case ParamType::Path: return "path";
-    case ParamType::Enum: return "enum";
-    case ParamType::Vec3: return "vec3";
+    case ParamType::Bool:
+      return "bool";
+    case ParamType::Int:
+      return "int";
+    case ParamType::Float:
+      return "float";
+    case ParamType::String:
+      return "string";
+    case ParamType::Path:
+      return "path";
+    case ParamType::Enum:
+      return "enum";
+    case ParamType::Vec3:
+      return "vec3";
   }
   return "?";
 }
@@ -50,12 +59,13 @@ ParamDecl ParamDecl::path(std::string name, std::string def, std::string doc) {
 }
 ParamDecl ParamDecl::choice(std::string name, std::string def, std::vector<std::string> choices,
                             std::string doc) {
-  return ParamDecl{std::move(name), ParamType::Enum, json(std::move(def)), {}, {}, {},
+  return ParamDecl{std::move(name),    ParamType::Enum, json(std::move(def)), {}, {}, {},
                    std::move(choices), std::move(doc)};
 }
 ParamDecl ParamDecl::vec3(std::string name, Vec3 def, std::string doc) {
-  return ParamDecl{std::move(name), ParamType::Vec3, json::array({def.x, def.y, def.z}), {}, {}, {},
-                   {}, std::move(doc)};
+  return ParamDecl{
+      std::move(name), ParamType::Vec3, json::array({def.x, def.y, def.z}), {}, {}, {}, {},
+      std::move(doc)};
 }
 ParamDecl&& ParamDecl::range(std::optional<double> lo, std::optional<double> hi) && {
   min = lo;
@@ -181,12 +191,16 @@ const json& Params::raw(std::string_view name) const {
     throw std::logic_error("node asked for undeclared param '" + std::string(name) + "'");
   return *it;
 }
-bool Params::get_bool(std::string_view name) const { return raw(name).get<bool>(); }
+bool Params::get_bool(std::string_view name) const {
+  return raw(name).get<bool>();
+}
 std::int64_t Params::get_int(std::string_view name) const {
   const json& v = raw(name);
   return v.is_number_float() ? static_cast<std::int64_t>(v.get<double>()) : v.get<std::int64_t>();
 }
-double Params::get_float(std::string_view name) const { return raw(name).get<double>(); }
+double Params::get_float(std::string_view name) const {
+  return raw(name).get<double>();
+}
 std::string Params::get_string(std::string_view name) const {
   return raw(name).get<std::string>();
 }
@@ -195,12 +209,16 @@ std::filesystem::path Params::get_path(std::string_view name) const {
   if (p.empty() || p.is_absolute() || base_dir_.empty()) return p;
   return (base_dir_ / p).lexically_normal();
 }
-std::string Params::get_enum(std::string_view name) const { return raw(name).get<std::string>(); }
+std::string Params::get_enum(std::string_view name) const {
+  return raw(name).get<std::string>();
+}
 Vec3 Params::get_vec3(std::string_view name) const {
   const json& v = raw(name);
   return Vec3{v.at(0).get<double>(), v.at(1).get<double>(), v.at(2).get<double>()};
 }
-bool Params::is_set(std::string_view name) const { return explicit_.contains(name); }
+bool Params::is_set(std::string_view name) const {
+  return explicit_.contains(name);
+}
 
 // --- Context helpers ---------------------------------------------------------------------------
 

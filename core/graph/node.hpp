@@ -12,7 +12,8 @@
 //     }
 //     void configure(const cathflow::Params& p) override { factor_ = p.get_int("factor"); }
 //     void process(cathflow::Context& ctx) override {
-//       ctx.emit("out", std::make_shared<const std::int64_t>(*ctx.in<std::int64_t>("in") * factor_));
+//       ctx.emit("out", std::make_shared<const std::int64_t>(*ctx.in<std::int64_t>("in") *
+//       factor_));
 //     }
 //    private:
 //     std::int64_t factor_ = 2;

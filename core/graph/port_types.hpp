@@ -64,6 +64,6 @@ struct PortTypeRegistrar {
 
 #define CATHFLOW_PT_CONCAT2(a, b) a##b
 #define CATHFLOW_PT_CONCAT(a, b) CATHFLOW_PT_CONCAT2(a, b)
-#define CATHFLOW_REGISTER_PORT_TYPE(T, NAME, DOC, RGB)                                    \
-  static const ::cathflow::detail::PortTypeRegistrar CATHFLOW_PT_CONCAT(               \
+#define CATHFLOW_REGISTER_PORT_TYPE(T, NAME, DOC, RGB)                   \
+  static const ::cathflow::detail::PortTypeRegistrar CATHFLOW_PT_CONCAT( \
       cathflow_port_type_, __COUNTER__)(NAME, DOC, std::type_index(typeid(T)), RGB)

@@ -136,7 +136,8 @@ class Sleep final : public Node {
   }
   void configure(const Params& p) override { ms_ = p.get_float("ms"); }
   void process(Context& ctx) override {
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double, std::milli>(ms_);
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration<double, std::milli>(ms_);
     while (std::chrono::steady_clock::now() < until && !ctx.stop_requested())
       std::this_thread::sleep_for(std::chrono::microseconds(200));
     ctx.emit(0, ctx.input(0));
@@ -155,7 +156,10 @@ NodeDecl SinkNode::declare() {
                   "Float, String) the value. With `write`, saves them to <out>/<node id>.jsonl "
                   "at the end of the run.")
       .input("in", "Any", "messages of any type")
-      .param(ParamDecl::boolean("write", true, "write <out>/<id>.jsonl when the run has --out"))
+      .param(ParamDecl::boolean("write", true,
+                                "write the records to <out>/<id>.<format> when the run has --out"))
+      .param(ParamDecl::choice("format", "jsonl", {"jsonl", "csv"},
+                               "file format: JSON lines, or CSV with a header row"))
       .param(ParamDecl::integer("keep_payloads", 0,
                                 "hold on to the first N payloads (so payload identities can be "
                                 "compared in tests)")
@@ -164,6 +168,7 @@ NodeDecl SinkNode::declare() {
 
 void SinkNode::configure(const Params& p) {
   write_ = p.get_bool("write");
+  csv_ = p.get_enum("format") == "csv";
   keep_ = static_cast<std::size_t>(p.get_int("keep_payloads"));
 }
 
@@ -191,15 +196,26 @@ void SinkNode::process(Context& ctx) {
 
 void SinkNode::finish(Context& ctx) {
   if (!write_ || ctx.out_dir().empty()) return;
-  std::string text;
+  std::string text = csv_ ? "seq,timestamp_ns,set_index,set_size,type,source,value\n" : "";
   std::lock_guard lock(mutex_);
   for (const auto& r : records_) {
-    json j{{"seq", r.seq},   {"timestamp_ns", r.timestamp_ns}, {"set_index", r.set_index},
-           {"set_size", r.set_size}, {"type", r.type}, {"source", r.source}, {"value", r.value}};
+    if (csv_) {
+      text += std::to_string(r.seq) + "," + std::to_string(r.timestamp_ns) + "," +
+              std::to_string(r.set_index) + "," + std::to_string(r.set_size) + "," + r.type + "," +
+              r.source + "," + json(r.value).dump() + "\n";
+      continue;
+    }
+    json j{{"seq", r.seq},
+           {"timestamp_ns", r.timestamp_ns},
+           {"set_index", r.set_index},
+           {"set_size", r.set_size},
+           {"type", r.type},
+           {"source", r.source},
+           {"value", r.value}};
     text += j.dump() + "\n";
   }
   std::filesystem::create_directories(ctx.out_dir());
-  write_file_atomic(ctx.out_dir() / (ctx.node_id() + ".jsonl"), text);
+  write_file_atomic(ctx.out_dir() / (ctx.node_id() + (csv_ ? ".csv" : ".jsonl")), text);
 }
 
 std::vector<SinkRecord> SinkNode::records() const {

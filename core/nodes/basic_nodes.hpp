@@ -21,7 +21,7 @@ struct SinkRecord {
   std::int32_t set_size = 0;
   std::string type;
   std::string source;
-  std::string value;  // the value for Int, Float and String payloads, else empty
+  std::string value;              // the value for Int, Float and String payloads, else empty
   const void* payload = nullptr;  // identity of the payload (fan-out shares it)
 };
 
@@ -38,6 +38,7 @@ class SinkNode final : public Node {
   mutable std::mutex mutex_;
   std::vector<SinkRecord> records_;
   bool write_ = true;
+  bool csv_ = false;
   std::size_t keep_ = 0;
   std::vector<std::shared_ptr<const void>> held_;  // keep payloads alive so identities stay unique
 };

@@ -13,7 +13,7 @@
 namespace cathflow {
 
 struct Contour {
-  std::string label;                // "lv_endo", "lv_epi", "rv_endo", ...
+  std::string label;                 // "lv_endo", "lv_epi", "rv_endo", ...
   std::vector<Vec3> control_points;  // patient mm (closed curve, first point not repeated)
   std::vector<Vec3> samples;         // dense samples along the curve, patient mm
   bool converged = true;
@@ -23,7 +23,7 @@ struct Contour {
 
 struct ContourSlice {
   int slice_index = 0;
-  Vec3 origin;          // a point of the slice plane (patient mm)
+  Vec3 origin;           // a point of the slice plane (patient mm)
   Vec3 normal{0, 0, 1};  // unit slice normal
   std::vector<Contour> contours;
 };

@@ -32,8 +32,8 @@ Transform compose(const Transform& first, const Transform& second);
 struct Projection {
   std::array<double, 12> P{};  // row-major 3x4
   std::string from = "patient";
-  int width = 0, height = 0;           // pixels
-  std::array<double, 2> pixel_spacing{1, 1};  // mm per pixel at the detector (u, v)
+  int width = 0, height = 0;                    // pixels
+  std::array<double, 2> pixel_spacing{1, 1};    // mm per pixel at the detector (u, v)
   std::array<double, 2> principal_point{0, 0};  // pixels
   double source_to_image_mm = 0;
   double source_to_isocentre_mm = 0;

@@ -11,9 +11,9 @@ namespace cathflow {
 /// A block of consecutive ECG samples of one or more leads.
 struct EcgSamples {
   double sample_rate_hz = 0;
-  std::uint64_t first_sample = 0;    // index of samples[0] in the record
-  std::int64_t t0_ns = 0;            // time of the first sample (run clock)
-  std::vector<std::string> leads;    // lead names
+  std::uint64_t first_sample = 0;           // index of samples[0] in the record
+  std::int64_t t0_ns = 0;                   // time of the first sample (run clock)
+  std::vector<std::string> leads;           // lead names
   std::vector<std::vector<float>> samples;  // [lead][i], millivolts
 };
 
@@ -25,11 +25,11 @@ struct RPeak {
 };
 
 struct CardiacPhase {
-  int phase_index = 0;      // index into the MeshSeries
+  int phase_index = 0;  // index into the MeshSeries
   int phase_count = 0;
   double cycle_fraction = 0;  // 0..1 position in the cardiac cycle
   double time_since_r_ms = 0;
-  bool stale = false;        // no ECG within the timeout: fallback phase
+  bool stale = false;  // no ECG within the timeout: fallback phase
   std::int64_t frame_time_ns = 0;
 };
 

@@ -57,7 +57,9 @@ double surface_area_mm2(const Mesh& m) {
   return a2 / 2.0;
 }
 
-Transform Transform::inverse() const { return Transform{cathflow::inverse(matrix), to, from}; }
+Transform Transform::inverse() const {
+  return Transform{cathflow::inverse(matrix), to, from};
+}
 
 Transform compose(const Transform& first, const Transform& second) {
   if (first.to != second.from)

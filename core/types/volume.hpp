@@ -17,13 +17,11 @@
 namespace cathflow {
 
 struct VolumeGeometry {
-  std::array<int, 3> size{0, 0, 0};           // nx (columns), ny (rows), nz (slices)
-  std::array<double, 3> spacing{1, 1, 1};     // mm between voxel centres along i, j, k
-  Mat4 index_to_patient = Mat4::identity();   // (i,j,k) -> LPS mm
+  std::array<int, 3> size{0, 0, 0};          // nx (columns), ny (rows), nz (slices)
+  std::array<double, 3> spacing{1, 1, 1};    // mm between voxel centres along i, j, k
+  Mat4 index_to_patient = Mat4::identity();  // (i,j,k) -> LPS mm
 
-  std::size_t voxel_count() const {
-    return static_cast<std::size_t>(size[0]) * size[1] * size[2];
-  }
+  std::size_t voxel_count() const { return static_cast<std::size_t>(size[0]) * size[1] * size[2]; }
   std::size_t index(int i, int j, int k) const {
     return (static_cast<std::size_t>(k) * size[1] + j) * size[0] + i;
   }
@@ -32,13 +30,13 @@ struct VolumeGeometry {
 
 /// Where a volume sits in the cardiac cycle, and the series facts later stages need.
 struct CineInfo {
-  int phase_index = 0;           // 0-based
+  int phase_index = 0;  // 0-based
   int phase_count = 1;
-  double trigger_time_ms = 0;    // delay after the R-wave (0018,1060)
-  double nominal_interval_ms = 0;  // RR interval of the acquisition (0018,1062), 0 = unknown
+  double trigger_time_ms = 0;        // delay after the R-wave (0018,1060)
+  double nominal_interval_ms = 0;    // RR interval of the acquisition (0018,1062), 0 = unknown
   int cardiac_number_of_images = 0;  // (0018,1090)
-  double heart_rate_bpm = 0;     // (0018,1088)
-  std::string patient_position;  // HFS, FFS, ...
+  double heart_rate_bpm = 0;         // (0018,1088)
+  std::string patient_position;      // HFS, FFS, ...
   std::string series_uid;
   std::string series_description;
   std::string modality;

@@ -11,8 +11,12 @@
 
 namespace cathflow::test {
 
-std::filesystem::path source_dir() { return CATHFLOW_SOURCE_DIR; }
-std::filesystem::path binary_dir() { return CATHFLOW_BINARY_DIR; }
+std::filesystem::path source_dir() {
+  return CATHFLOW_SOURCE_DIR;
+}
+std::filesystem::path binary_dir() {
+  return CATHFLOW_BINARY_DIR;
+}
 
 std::optional<std::filesystem::path> shared_data(const std::string& rel) {
   std::filesystem::path root;

@@ -34,11 +34,12 @@ std::string read_text(const std::filesystem::path& p);
 }  // namespace cathflow::test
 
 /// Skips the rest of the test case (with a visible warning) when ../shared/data lacks `rel`.
-#define CATHFLOW_REQUIRE_SHARED_DATA(var, rel)                                             \
-  auto var##_opt = ::cathflow::test::shared_data(rel);                                     \
-  if (!var##_opt) {                                                                        \
-    WARN("skipped: ../shared/data/" << rel << " is absent (set CATHFLOW_SHARED_DATA or "   \
-                                               "check out shared/ beside the project)");   \
-    return;                                                                                \
-  }                                                                                        \
+#define CATHFLOW_REQUIRE_SHARED_DATA(var, rel)                                    \
+  auto var##_opt = ::cathflow::test::shared_data(rel);                            \
+  if (!var##_opt) {                                                               \
+    WARN("skipped: ../shared/data/" << rel                                        \
+                                    << " is absent (set CATHFLOW_SHARED_DATA or " \
+                                       "check out shared/ beside the project)");  \
+    return;                                                                       \
+  }                                                                               \
   const std::filesystem::path var = *var##_opt

@@ -1,0 +1,27 @@
+// Node types used only by the core tests (registered from test_nodes_support.cpp).
+#pragma once
+
+#include <cstdint>
+#include <mutex>
+#include <vector>
+
+#include "core/graph/node.hpp"
+
+namespace cathflow::test {
+
+/// test.SetCollector: collects a whole set of Int and records each firing.
+class SetCollector final : public Node {
+ public:
+  static NodeDecl declare();
+  void process(Context& ctx) override;
+  std::vector<std::vector<std::int64_t>> firings() const {
+    std::lock_guard l(m_);
+    return firings_;
+  }
+
+ private:
+  mutable std::mutex m_;
+  std::vector<std::vector<std::int64_t>> firings_;
+};
+
+}  // namespace cathflow::test
