@@ -14,6 +14,7 @@
 #include "core/graph/executor.hpp"
 
 #include <tbb/flow_graph.h>
+#include <tbb/info.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -122,6 +123,37 @@ std::int64_t steady_ns() {
       .count();
 }
 
+// Per-call timing uses the CPU's time-stamp counter where there is one: reading it costs a few
+// ns, against ~20 ns for clock_gettime, and every message pays it at every hop.
+#if defined(__x86_64__) || defined(__i386__)
+inline std::uint64_t ticks() {
+  return __builtin_ia32_rdtsc();
+}
+double measure_ns_per_tick() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::uint64_t c0 = ticks();
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const std::uint64_t c1 = ticks();
+  const double ns =
+      std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  return c1 > c0 ? ns / static_cast<double>(c1 - c0) : 1.0;
+}
+#else
+inline std::uint64_t ticks() {
+  return static_cast<std::uint64_t>(steady_ns());
+}
+double measure_ns_per_tick() {
+  return 1.0;
+}
+#endif
+double ns_per_tick() {
+  static const double v = measure_ns_per_tick();
+  return v;
+}
+std::int64_t ticks_to_ns(std::uint64_t dt) {
+  return static_cast<std::int64_t>(static_cast<double>(dt) * ns_per_tick());
+}
+
 }  // namespace
 
 // [SECTION] NodeRt ------------------------------------------------------------------------------
@@ -140,6 +172,7 @@ struct NodeRt {
   std::vector<std::vector<Target>> out_targets;  // per output
   std::vector<char> input_connected;             // per input
   bool direct = false;  // one plain queue input: messages go straight to the flow node
+  bool parallel = false;
 
   // Gate state (multi-input or special inputs).
   std::mutex gate_mutex;
@@ -154,9 +187,64 @@ struct NodeRt {
   std::vector<InputPolicy> policy;      // effective policy per input (link override applied)
   std::size_t queue_inputs = 0;         // connected queue/collect inputs
 
-  // Counters.
-  std::atomic<std::uint64_t> calls{0}, msgs_in{0}, msgs_out{0};
-  std::atomic<std::int64_t> total_ns{0}, max_ns{0};
+  // Counters, one cache line per worker slot so that parallel firings of the same node do not
+  // contend (the last slot is shared, for threads outside the arena).
+  struct alignas(64) StatSlot {
+    std::atomic<std::uint64_t> calls{0}, msgs_in{0}, msgs_out{0};
+    std::atomic<std::int64_t> total_ns{0}, max_ns{0};
+  };
+  std::unique_ptr<StatSlot[]> slots;
+  std::size_t n_slots = 0;
+  void init_slots(std::size_t workers) {
+    n_slots = workers + 1;
+    slots = std::make_unique<StatSlot[]>(n_slots);
+  }
+  struct SlotRef {
+    StatSlot& s;
+    bool exclusive;
+    void add(std::atomic<std::uint64_t>& a, std::uint64_t v) {
+      if (exclusive)
+        a.store(a.load(std::memory_order_relaxed) + v, std::memory_order_relaxed);
+      else
+        a.fetch_add(v, std::memory_order_relaxed);
+    }
+    void time(std::int64_t dt) {
+      if (exclusive)
+        s.total_ns.store(s.total_ns.load(std::memory_order_relaxed) + dt,
+                         std::memory_order_relaxed);
+      else
+        s.total_ns.fetch_add(dt, std::memory_order_relaxed);
+      std::int64_t prev = s.max_ns.load(std::memory_order_relaxed);
+      while (dt > prev && !s.max_ns.compare_exchange_weak(prev, dt, std::memory_order_relaxed)) {
+      }
+    }
+  };
+  SlotRef slot() {
+    const int i = tbb::this_task_arena::current_thread_index();
+    if (i >= 0 && static_cast<std::size_t>(i) + 1 < n_slots) return {slots[i], true};
+    return {slots[n_slots - 1], false};
+  }
+  std::uint64_t sum(std::atomic<std::uint64_t> StatSlot::*f) const {
+    std::uint64_t r = 0;
+    for (std::size_t i = 0; i < n_slots; ++i) r += (slots[i].*f).load(std::memory_order_relaxed);
+    return r;
+  }
+  std::int64_t sum_time() const {
+    std::int64_t r = 0;
+    for (std::size_t i = 0; i < n_slots; ++i)
+      r += slots[i].total_ns.load(std::memory_order_relaxed);
+    return r;
+  }
+  std::int64_t max_time() const {
+    std::int64_t r = 0;
+    for (std::size_t i = 0; i < n_slots; ++i)
+      r = std::max(r, slots[i].max_ns.load(std::memory_order_relaxed));
+    return r;
+  }
+  void set_running() {
+    if (state.load(std::memory_order_relaxed) != static_cast<int>(NodeState::Running))
+      state.store(static_cast<int>(NodeState::Running), std::memory_order_relaxed);
+  }
   std::atomic<int> state{static_cast<int>(NodeState::Idle)};
   std::atomic<double> progress{0};
   std::atomic<std::uint64_t> source_seq{0};
@@ -207,6 +295,8 @@ struct Executor::Impl {
   void try_fire_locked(NodeRt& t, std::vector<Firing>& out);
   void fire(NodeRt& n, const Firing& f);
   void source_step(NodeRt& n);
+  template <class F>
+  void with_bypass(F&& body);
   void schedule_source(NodeRt& n);
   void build_flow();
   tbb::task_arena* arena = nullptr;
@@ -279,7 +369,10 @@ class ContextImpl final : public Context {
     m.seq = meta.seq;
     m.set = meta.set;
     m.source = n_.id;
-    n_.msgs_out.fetch_add(1, std::memory_order_relaxed);
+    {
+      auto sl = n_.slot();
+      sl.add(sl.s.msgs_out, 1);
+    }
     for (const Target& t : n_.out_targets[o]) ex_.deliver(*t.node, t.input, m);
   }
 
@@ -300,17 +393,56 @@ class ContextImpl final : public Context {
   Executor::Impl& ex_;
   NodeRt& n_;
   const Firing* f_;
-  Message empty_;
+  static inline const Message empty_{};
 };
 
 }  // namespace
 
 // [SECTION] Gate --------------------------------------------------------------------------------
 
+namespace {
+struct Bypass {
+  bool active = false;
+  NodeRt* node = nullptr;
+  Message msg;
+};
+thread_local Bypass tl_bypass;
+}  // namespace
+
+template <class F>
+void Executor::Impl::with_bypass(F&& body) {
+  if (tl_bypass.active) {
+    body();
+    return;
+  }
+  tl_bypass.active = true;
+  body();
+  while (tl_bypass.node) {
+    NodeRt* t = tl_bypass.node;
+    Firing f{std::move(tl_bypass.msg), nullptr};
+    tl_bypass.node = nullptr;
+    tl_bypass.msg = Message{};
+    fire(*t, f);
+  }
+  tl_bypass.active = false;
+}
+
 void Executor::Impl::deliver(NodeRt& t, std::size_t input, const Message& m) {
   if (stopping.load(std::memory_order_relaxed)) return;
-  t.msgs_in.fetch_add(1, std::memory_order_relaxed);
+  {
+    auto sl = t.slot();
+    sl.add(sl.s.msgs_in, 1);
+  }
   if (t.direct) {
+    if (t.parallel && tl_bypass.active) {
+      // Task bypass: keep the last message emitted during this firing and run its (parallel,
+      // stateless-to-us) target on this thread right after, as tbb::flow does for a function
+      // node's return value. Earlier ones are spawned, so fan-out still runs in parallel.
+      if (tl_bypass.node) tl_bypass.node->flow->try_put(Firing{std::move(tl_bypass.msg), nullptr});
+      tl_bypass.node = &t;
+      tl_bypass.msg = m;
+      return;
+    }
     t.flow->try_put(Firing{m, nullptr});
     return;
   }
@@ -452,9 +584,9 @@ void Executor::Impl::try_fire_locked(NodeRt& t, std::vector<Firing>& out) {
 
 void Executor::Impl::fire(NodeRt& n, const Firing& f) {
   if (stopping.load(std::memory_order_relaxed)) return;
-  n.state.store(static_cast<int>(NodeState::Running), std::memory_order_relaxed);
+  n.set_running();
   ContextImpl ctx(*this, n, &f);
-  const std::int64_t a = steady_ns();
+  const std::uint64_t a = ticks();
   try {
     n.node->process(ctx);
   } catch (const std::exception& e) {
@@ -462,12 +594,10 @@ void Executor::Impl::fire(NodeRt& n, const Firing& f) {
   } catch (...) {
     fail(n, "unknown exception");
   }
-  const std::int64_t dt = steady_ns() - a;
-  n.calls.fetch_add(1, std::memory_order_relaxed);
-  n.total_ns.fetch_add(dt, std::memory_order_relaxed);
-  std::int64_t prev = n.max_ns.load(std::memory_order_relaxed);
-  while (dt > prev && !n.max_ns.compare_exchange_weak(prev, dt, std::memory_order_relaxed)) {
-  }
+  const std::int64_t dt = ticks_to_ns(ticks() - a);
+  auto sl = n.slot();
+  sl.add(sl.s.calls, 1);
+  sl.time(dt);
 }
 
 // One generate() call per task. The next call is *enqueued* (the arena's FIFO queue), behind the
@@ -475,16 +605,16 @@ void Executor::Impl::fire(NodeRt& n, const Firing& f) {
 // stream before anything downstream runs, and a failure downstream stops it after one batch.
 void Executor::Impl::source_step(NodeRt& n) {
   if (!stopping.load(std::memory_order_relaxed)) {
-    n.state = static_cast<int>(NodeState::Running);
+    n.set_running();
     ContextImpl ctx(*this, n, nullptr);
     bool more = false;
     try {
-      const std::int64_t a = steady_ns();
-      more = n.node->generate(ctx);
-      const std::int64_t dt = steady_ns() - a;
-      n.calls.fetch_add(1, std::memory_order_relaxed);
-      n.total_ns.fetch_add(dt, std::memory_order_relaxed);
-      if (dt > n.max_ns.load(std::memory_order_relaxed)) n.max_ns = dt;
+      const std::uint64_t a = ticks();
+      with_bypass([&] { more = n.node->generate(ctx); });
+      const std::int64_t dt = ticks_to_ns(ticks() - a);
+      auto sl = n.slot();
+      sl.add(sl.s.calls, 1);
+      sl.time(dt);
     } catch (const std::exception& e) {
       fail(n, e.what());
     } catch (...) {
@@ -508,7 +638,7 @@ void Executor::Impl::build_flow() {
       const std::size_t conc =
           n->decl->concurrency == Concurrency::Parallel ? tbb::flow::unlimited : tbb::flow::serial;
       n->flow = std::make_unique<FlowNode>(*flow_graph, conc, [this, n](const Firing& f) {
-        fire(*n, f);
+        with_bypass([&] { fire(*n, f); });
         return tbb::flow::continue_msg();
       });
     }
@@ -535,6 +665,8 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     n->latest.resize(n_in);
     n->latest_at.assign(n_in, 0);
     for (const auto& in : n->decl->inputs) n->policy.push_back(in.policy);
+    n->init_slots(
+        static_cast<std::size_t>(std::max(I.opts.threads, tbb::info::default_concurrency())));
     I.by_id[n->id] = n.get();
     I.nodes.push_back(std::move(n));
   }
@@ -554,6 +686,7 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     n->queue_inputs = 0;
     for (std::size_t i = 0; i < n->decl->inputs.size(); ++i)
       if (n->input_connected[i] && n->policy[i] == InputPolicy::Queue) ++n->queue_inputs;
+    n->parallel = n->decl->concurrency == Concurrency::Parallel;
     n->direct = n->decl->inputs.size() == 1 && n->input_connected[0] &&
                 n->policy[0] == InputPolicy::Queue && !n->decl->inputs[0].collect_set;
   }
@@ -617,11 +750,13 @@ std::vector<NodeReport> Executor::reports() const {
       std::lock_guard lock(n->msg_mutex);
       nr.message = n->message;
     }
-    nr.calls = n->calls;
-    nr.messages_in = n->msgs_in;
-    nr.messages_out = n->msgs_out;
-    nr.time_ms_total = static_cast<double>(n->total_ns.load()) / 1e6;
-    nr.time_ms_max = static_cast<double>(n->max_ns.load()) / 1e6;
+    if (n->slots) {
+      nr.calls = n->sum(&NodeRt::StatSlot::calls);
+      nr.messages_in = n->sum(&NodeRt::StatSlot::msgs_in);
+      nr.messages_out = n->sum(&NodeRt::StatSlot::msgs_out);
+      nr.time_ms_total = static_cast<double>(n->sum_time()) / 1e6;
+      nr.time_ms_max = static_cast<double>(n->max_time()) / 1e6;
+    }
     nr.progress = n->progress;
     r.push_back(std::move(nr));
   }
@@ -641,6 +776,7 @@ RunResult Executor::run() {
   }
   if (I.ran) throw std::logic_error("Executor::run() called twice");
   I.ran = true;
+  ns_per_tick();  // calibrate before the clock starts
   I.t0 = steady_ns();
 
   // Progress reporting from a helper thread, never from a worker.
@@ -708,7 +844,9 @@ RunResult Executor::run() {
     }
     n->state = static_cast<int>(
         n->warned ? NodeState::Warning
-                  : (n->calls > 0 || n->msgs_in > 0 ? NodeState::Done : NodeState::Idle));
+                  : (n->sum(&NodeRt::StatSlot::calls) > 0 || n->sum(&NodeRt::StatSlot::msgs_in) > 0
+                         ? NodeState::Done
+                         : NodeState::Idle));
   }
   result.wall_ms = static_cast<double>(steady_ns() - I.t0) / 1e6;
   result.nodes = reports();

@@ -129,7 +129,8 @@ TEST_CASE("a throwing node ends in error, names itself, and the run stops cleanl
   for (int threads : {1, 2}) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     Graph g;
-    g.add_node("src", "core.Counter", json{{"count", 200000}});
+    // A source that would run for hours if the failure did not stop it.
+    g.add_node("src", "core.Counter", json{{"count", 1000000000000LL}, {"batch", 64}});
     g.add_node("t", "test.Thrower", json{{"at", 5}});
     g.add_node("sink", "core.Sink", json{{"write", false}});
     g.add_link("src.out", "t.in");
@@ -144,8 +145,9 @@ TEST_CASE("a throwing node ends in error, names itself, and the run stops cleanl
     REQUIRE(r.node("t")->state == NodeState::Error);
     REQUIRE(r.node("t")->message == "boom at value 5");
     // The others stopped early: far fewer than all messages went through.
-    REQUIRE(r.node("sink")->messages_in < 200000);
-    REQUIRE(r.node("src")->messages_out < 200000);
+    REQUIRE(r.node("src")->messages_out < 1000000000000ULL);
+    REQUIRE(r.node("sink")->messages_in <= r.node("src")->messages_out);
+    REQUIRE(r.node("src")->state != NodeState::Error);
     REQUIRE(dt < std::chrono::seconds(10));
     REQUIRE(r.to_json()["status"] == "error");
   }
