@@ -37,6 +37,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 # Warnings for our own code, as an interface target.
 add_library(cathflow_warnings INTERFACE)
 add_library(cathflow::warnings ALIAS cathflow_warnings)
+set_target_properties(cathflow_warnings PROPERTIES EXPORT_NAME warnings)
 target_compile_options(cathflow_warnings INTERFACE
   $<BUILD_INTERFACE:-Wall -Wextra -Wno-unused-parameter>)
 install(TARGETS cathflow_warnings EXPORT cathflowTargets)
@@ -65,6 +66,7 @@ endforeach()
 # Every node library, linked so that their registrations run.
 add_library(cathflow_nodes_all INTERFACE)
 add_library(cathflow::nodes_all ALIAS cathflow_nodes_all)
+set_target_properties(cathflow_nodes_all PROPERTIES EXPORT_NAME nodes_all)
 target_link_options(cathflow_nodes_all INTERFACE "LINKER:--no-as-needed")
 get_property(_node_libs GLOBAL PROPERTY CATHFLOW_NODE_LIBRARIES)
 target_link_libraries(cathflow_nodes_all INTERFACE cathflow::core ${_node_libs})

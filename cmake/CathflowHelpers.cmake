@@ -16,7 +16,7 @@ function(cathflow_add_node_library folder)
   if(A_PRIVATE_INCLUDES)
     target_include_directories(${t} PRIVATE ${A_PRIVATE_INCLUDES})
   endif()
-  set_target_properties(${t} PROPERTIES OUTPUT_NAME cathflow_nodes_${folder})
+  set_target_properties(${t} PROPERTIES OUTPUT_NAME cathflow_nodes_${folder} EXPORT_NAME nodes_${folder})
   install(TARGETS ${t} EXPORT cathflowTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
   set_property(GLOBAL APPEND PROPERTY CATHFLOW_NODE_LIBRARIES cathflow::nodes_${folder})

@@ -4,6 +4,7 @@
 file(GLOB_RECURSE _core_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(cathflow_core ${_core_src})
 add_library(cathflow::core ALIAS cathflow_core)
+set_target_properties(cathflow_core PROPERTIES EXPORT_NAME core)
 target_include_directories(cathflow_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cathflow>)
