@@ -76,14 +76,22 @@ json RunResult::to_json() const {
   }
   json ns = json::object();
   for (const auto& n : nodes) {
-    ns[n.id] = json{{"type", n.type},
-                    {"state", std::string(to_string(n.state))},
-                    {"message", n.message},
-                    {"calls", n.calls},
-                    {"messages_in", n.messages_in},
-                    {"messages_out", n.messages_out},
-                    {"time_ms_total", n.time_ms_total},
-                    {"time_ms_max", n.time_ms_max}};
+    ns[n.id] = json{
+        {"type", n.type},
+        {"state", std::string(to_string(n.state))},
+        {"message", n.message},
+        {"calls", n.calls},
+        {"messages_in", n.messages_in},
+        {"messages_out", n.messages_out},
+        {"time_ms_total", n.time_ms_total},
+        {"time_ms_max", n.time_ms_max},
+        {"rate_hz", n.rate_hz},
+        {"latency_ms",
+         json{{"p50", n.latency_ms_p50}, {"p99", n.latency_ms_p99}, {"max", n.latency_ms_max}}}};
+    json ins = json::object();
+    for (const auto& i : n.inputs)
+      ins[i.name] = json{{"depth", i.depth}, {"drops", i.drops}, {"stale", i.stale}};
+    ns[n.id]["inputs"] = std::move(ins);
   }
   j["nodes"] = std::move(ns);
   return j;
@@ -186,6 +194,34 @@ struct NodeRt {
   std::vector<std::int64_t> latest_at;  // arrival time (run clock) per latest input
   std::vector<InputPolicy> policy;      // effective policy per input (link override applied)
   std::size_t queue_inputs = 0;         // connected queue/collect inputs
+  // Bounded inputs (capacity > 0): the gate keeps the queue and dispatches at most
+  // `max_in_flight` firings at a time, so drop_oldest can apply to what waits.
+  std::vector<std::size_t> capacity;  // per input, 0 = unbounded
+  std::vector<FullPolicy> when_full;  // per input
+  std::vector<std::uint64_t> drops;   // per input (guarded by gate_mutex)
+  bool bounded = false;
+  std::size_t in_flight = 0, max_in_flight = 1;
+  std::condition_variable gate_cv;  // source threads blocked by a full `block` queue
+
+  // Live runs: latency samples (source timestamp -> this node's output), a ring of the last ones.
+  std::mutex lat_mutex;
+  std::vector<std::int64_t> lat_ring;
+  std::size_t lat_next = 0;
+  std::int64_t lat_max = 0;
+  void record_latency(std::int64_t ns) {
+    std::lock_guard lock(lat_mutex);
+    if (lat_ring.size() < 8192)
+      lat_ring.push_back(ns);
+    else
+      lat_ring[lat_next++ % lat_ring.size()] = ns;
+    lat_max = std::max(lat_max, ns);
+  }
+  // Live runs: the source's thread and its scheduling state (simulated clock).
+  std::thread thread;
+  enum class SimState { Running, Waiting, Finished };
+  SimState sim_state = SimState::Running;
+  std::int64_t sim_request = 0;
+  bool sim_granted = false;
 
   // Counters, one cache line per worker slot so that parallel firings of the same node do not
   // contend (the last slot is shared, for threads outside the arena).
@@ -271,7 +307,20 @@ struct Executor::Impl {
   std::vector<Problem> configure_problems;
   bool ran = false;
 
-  std::int64_t now() const { return steady_ns() - t0; }
+  // Live runs.
+  bool live = false;
+  bool simulated = false;
+  std::atomic<bool> sources_stop{false};  // sources end; in-flight work still drains
+  std::atomic<std::int64_t> sim_now{0};
+  std::mutex sim_mutex;
+  std::condition_variable sim_cv;
+  std::size_t sources_running = 0;  // guarded by sim_mutex
+
+  std::int64_t now() const { return simulated ? sim_now.load() : steady_ns() - t0; }
+  bool pace(NodeRt& n, std::int64_t ts);
+  void run_live(tbb::task_arena& arena);
+  void source_thread(NodeRt& n);
+  void pump(NodeRt& n);
 
   void fail(NodeRt& n, const std::string& what) {
     {
@@ -365,10 +414,13 @@ class ContextImpl final : public Context {
     if (m.empty())
       throw std::logic_error("node '" + n_.id + "': emitted an empty message on '" +
                              n_.decl->outputs[o].name + "'");
+    // Live sources are paced by the run clock: a message is released at its own timestamp.
+    if (ex_.live && f_ == nullptr && n_.decl->is_source && !ex_.pace(n_, meta.timestamp_ns)) return;
     m.timestamp_ns = meta.timestamp_ns;
     m.seq = meta.seq;
     m.set = meta.set;
     m.source = n_.id;
+    if (ex_.live) n_.record_latency(ex_.now() - meta.timestamp_ns);
     {
       auto sl = n_.slot();
       sl.add(sl.s.msgs_out, 1);
@@ -386,8 +438,25 @@ class ContextImpl final : public Context {
     if (!n_.warned) n_.message = std::move(message);
   }
   void progress(double fraction) override { n_.progress = std::clamp(fraction, 0.0, 1.0); }
-  bool stop_requested() const override { return ex_.stopping.load(std::memory_order_relaxed); }
+  bool stop_requested() const override {
+    return ex_.stopping.load(std::memory_order_relaxed) ||
+           (n_.decl->is_source && ex_.sources_stop.load(std::memory_order_relaxed));
+  }
   std::int64_t now_ns() const override { return ex_.now(); }
+  bool is_live() const override { return ex_.live; }
+  bool wait_for_ns(std::int64_t ns) override {
+    if (ex_.simulated) return !stop_requested();
+    const auto until = std::chrono::steady_clock::now() + std::chrono::nanoseconds(ns);
+    std::unique_lock lock(ex_.sim_mutex);
+    while (!stop_requested()) {
+      if (ex_.sim_cv.wait_until(lock, std::min(until, std::chrono::steady_clock::now() +
+                                                          std::chrono::milliseconds(20))) ==
+              std::cv_status::timeout &&
+          std::chrono::steady_clock::now() >= until)
+        return !stop_requested();
+    }
+    return false;
+  }
 
  private:
   Executor::Impl& ex_;
@@ -407,6 +476,7 @@ struct Bypass {
   Message msg;
 };
 thread_local Bypass tl_bypass;
+thread_local bool tl_source_thread = false;
 }  // namespace
 
 template <class F>
@@ -433,7 +503,7 @@ void Executor::Impl::deliver(NodeRt& t, std::size_t input, const Message& m) {
     auto sl = t.slot();
     sl.add(sl.s.msgs_in, 1);
   }
-  if (t.direct) {
+  if (t.direct && !t.bounded) {
     if (t.parallel && tl_bypass.active) {
       // Task bypass: keep the last message emitted during this firing and run its (parallel,
       // stateless-to-us) target on this thread right after, as tbb::flow does for a function
@@ -486,11 +556,38 @@ void Executor::Impl::deliver(NodeRt& t, std::size_t input, const Message& m) {
       }
       try_fire_locked(t, ready);
     } else {
-      t.pending[input].fifo.push_back(m);
+      auto& fifo = t.pending[input].fifo;
+      const std::size_t cap = t.capacity[input];
+      if (cap > 0 && fifo.size() >= cap) {
+        if (t.when_full[input] == FullPolicy::DropOldest) {
+          fifo.pop_front();
+          ++t.drops[input];
+        } else if (tl_source_thread) {
+          // `block`: a live source waits for room (workers never block: they would stall the
+          // pool; their messages queue beyond the bound instead).
+          std::unique_lock<std::mutex> lk(t.gate_mutex, std::adopt_lock);
+          t.gate_cv.wait(
+              lk, [&] { return fifo.size() < cap || stopping.load() || sources_stop.load(); });
+          lk.release();
+        }
+      }
+      fifo.push_back(m);
       try_fire_locked(t, ready);
     }
   }
   for (auto& f : ready) t.flow->try_put(std::move(f));
+}
+
+// After a firing of a bounded node: let the next waiting firing through.
+void Executor::Impl::pump(NodeRt& n) {
+  std::vector<Firing> ready;
+  {
+    std::lock_guard lock(n.gate_mutex);
+    if (n.in_flight > 0) --n.in_flight;
+    try_fire_locked(n, ready);
+  }
+  n.gate_cv.notify_all();
+  for (auto& f : ready) n.flow->try_put(std::move(f));
 }
 
 // Called with the gate locked: moves every complete firing into `out`.
@@ -501,6 +598,7 @@ void Executor::Impl::try_fire_locked(NodeRt& t, std::vector<Firing>& out) {
         t.latest[i].empty())
       return;  // a required latest input has not had a value yet
   for (;;) {
+    if (t.bounded && t.in_flight >= t.max_in_flight) return;
     // Key of the oldest waiting item on each queue input.
     std::vector<std::size_t> qs;
     for (std::size_t i = 0; i < n_in; ++i)
@@ -568,14 +666,18 @@ void Executor::Impl::try_fire_locked(NodeRt& t, std::vector<Firing>& out) {
         p.fifo.erase(it);
       }
     }
+    // Staleness is judged on the run clock against the held message's own timestamp, so it
+    // means the same in real-time and simulated runs.
     const std::int64_t now_ns = now();
     for (std::size_t i = 0; i < n_in; ++i)
       if (t.policy[i] == InputPolicy::Latest) {
         b->inputs[i] = t.latest[i];
         const double max_age = t.decl->inputs[i].max_age_s;
-        b->stale[i] = max_age > 0 && !t.latest[i].empty() &&
-                      (now_ns - t.latest_at[i]) > static_cast<std::int64_t>(max_age * 1e9);
+        b->stale[i] = max_age > 0 && t.input_connected[i] &&
+                      (t.latest[i].empty() || (now_ns - t.latest[i].timestamp_ns) >
+                                                  static_cast<std::int64_t>(max_age * 1e9));
       }
+    if (t.bounded) ++t.in_flight;
     out.push_back(Firing{{}, std::move(b)});
   }
 }
@@ -639,10 +741,130 @@ void Executor::Impl::build_flow() {
           n->decl->concurrency == Concurrency::Parallel ? tbb::flow::unlimited : tbb::flow::serial;
       n->flow = std::make_unique<FlowNode>(*flow_graph, conc, [this, n](const Firing& f) {
         with_bypass([&] { fire(*n, f); });
+        if (n->bounded) pump(*n);
         return tbb::flow::continue_msg();
       });
     }
   }
+}
+
+// [SECTION] Live --------------------------------------------------------------------------------
+//
+// Each source runs generate() on a thread of its own (device reads may block there; they poll
+// with Context::wait_for_ns or are woken by Node::interrupt()), and every message a source emits
+// is released at its own timestamp:
+// - Realtime: the source thread sleeps until the wall clock reaches the timestamp.
+// - Simulated: a conservative scheduler on the run thread releases, one at a time, the waiting
+//   source whose next message has the smallest (timestamp, graph order), after the graph has
+//   drained the previous one. Outputs are then the same, message for message, at any thread count.
+
+bool Executor::Impl::pace(NodeRt& n, std::int64_t ts) {
+  if (!simulated) {
+    const auto until = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(t0 + ts));
+    std::unique_lock lock(sim_mutex);
+    while (std::chrono::steady_clock::now() < until) {
+      if (sources_stop || stopping) return false;
+      sim_cv.wait_until(
+          lock, std::min(until, std::chrono::steady_clock::now() + std::chrono::milliseconds(20)));
+    }
+    return !(sources_stop || stopping);
+  }
+  std::unique_lock lock(sim_mutex);
+  n.sim_request = ts;
+  n.sim_state = NodeRt::SimState::Waiting;
+  sim_cv.notify_all();
+  sim_cv.wait(lock, [&] { return n.sim_granted || sources_stop || stopping; });
+  const bool granted = n.sim_granted;
+  n.sim_granted = false;
+  n.sim_state = NodeRt::SimState::Running;
+  return granted && !stopping;
+}
+
+void Executor::Impl::source_thread(NodeRt& n) {
+  tl_source_thread = true;
+  n.set_running();
+  ContextImpl ctx(*this, n, nullptr);
+  for (;;) {
+    if (sources_stop || stopping) break;
+    bool more = false;
+    try {
+      const std::uint64_t a = ticks();
+      more = n.node->generate(ctx);
+      const std::int64_t dt = ticks_to_ns(ticks() - a);
+      auto sl = n.slot();
+      sl.add(sl.s.calls, 1);
+      sl.time(dt);
+    } catch (const std::exception& e) {
+      fail(n, e.what());
+    } catch (...) {
+      fail(n, "unknown exception");
+    }
+    if (!more) break;
+  }
+  std::lock_guard lock(sim_mutex);
+  n.sim_state = NodeRt::SimState::Finished;
+  --sources_running;
+  sim_cv.notify_all();
+}
+
+void Executor::Impl::run_live(tbb::task_arena& arena) {
+  std::vector<NodeRt*> sources;
+  for (auto& n : nodes)
+    if (n->decl->is_source) sources.push_back(n.get());
+  {
+    std::lock_guard lock(sim_mutex);
+    sources_running = sources.size();
+    for (NodeRt* s : sources) s->sim_state = NodeRt::SimState::Running;
+  }
+  // Source threads deliver into the graph from outside the arena; the graph's own wait context
+  // counts the tasks they spawn.
+  for (NodeRt* s : sources) s->thread = std::thread([this, s] { source_thread(*s); });
+  const std::int64_t limit =
+      opts.duration_s > 0 ? static_cast<std::int64_t>(opts.duration_s * 1e9) : 0;
+  arena.execute([&] {
+    if (simulated) {
+      for (;;) {
+        {
+          std::unique_lock lock(sim_mutex);
+          sim_cv.wait(lock, [&] {
+            if (stopping || sources_stop) return true;
+            for (NodeRt* s : sources)
+              if (s->sim_state == NodeRt::SimState::Running) return false;
+            return true;
+          });
+        }
+        flow_graph->wait_for_all();  // drain what the last released message caused
+        std::unique_lock lock(sim_mutex);
+        if (stopping || sources_stop || sources_running == 0) break;
+        NodeRt* next = nullptr;
+        for (NodeRt* s : sources)
+          if (s->sim_state == NodeRt::SimState::Waiting &&
+              (!next || s->sim_request < next->sim_request))
+            next = s;
+        if (!next) continue;
+        if (limit > 0 && next->sim_request > limit) break;
+        sim_now = std::max<std::int64_t>(sim_now, next->sim_request);
+        next->sim_granted = true;
+        next->sim_state = NodeRt::SimState::Running;
+        sim_cv.notify_all();
+      }
+    } else {
+      for (;;) {
+        flow_graph->wait_for_all();
+        std::unique_lock lock(sim_mutex);
+        if (stopping || sources_stop || sources_running == 0) break;
+        if (limit > 0 && now() >= limit) break;
+        sim_cv.wait_for(lock, std::chrono::milliseconds(2));
+      }
+    }
+  });
+  // End of the run: sources stop (woken from any wait), then what is in flight drains.
+  sources_stop = true;
+  for (NodeRt* s : sources) s->node->interrupt();
+  sim_cv.notify_all();
+  for (auto& n : nodes) n->gate_cv.notify_all();
+  for (NodeRt* s : sources)
+    if (s->thread.joinable()) s->thread.join();
 }
 
 Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_unique<Impl>()) {
@@ -651,6 +873,8 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
   Impl& I = *impl_;
   I.opts = std::move(options);
   I.graph = graph;
+  I.live = I.opts.live;
+  I.simulated = I.opts.live && I.opts.clock == ClockKind::Simulated;
   auto& reg = NodeRegistry::instance();
   for (const auto& inst : graph.nodes()) {
     auto n = std::make_unique<NodeRt>();
@@ -664,7 +888,12 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     n->pending.resize(n_in);
     n->latest.resize(n_in);
     n->latest_at.assign(n_in, 0);
-    for (const auto& in : n->decl->inputs) n->policy.push_back(in.policy);
+    for (const auto& in : n->decl->inputs) {
+      n->policy.push_back(in.policy);
+      n->capacity.push_back(in.collect_set ? 0 : in.capacity);
+      n->when_full.push_back(in.when_full);
+    }
+    n->drops.assign(n_in, 0);
     n->init_slots(
         static_cast<std::size_t>(std::max(I.opts.threads, tbb::info::default_concurrency())));
     I.by_id[n->id] = n.get();
@@ -679,14 +908,32 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     b->input_connected[ii] = 1;
     if (l.policy) {
       if (*l.policy == "latest") b->policy[ii] = InputPolicy::Latest;
-      if (*l.policy == "queue" || *l.policy == "drop_oldest") b->policy[ii] = InputPolicy::Queue;
+      if (*l.policy == "queue") {
+        b->policy[ii] = InputPolicy::Queue;
+        b->when_full[ii] = FullPolicy::Block;
+      }
+      if (*l.policy == "drop_oldest") {
+        b->policy[ii] = InputPolicy::Queue;
+        b->when_full[ii] = FullPolicy::DropOldest;
+        if (b->capacity[ii] == 0) b->capacity[ii] = 1;
+      }
     }
+    if (l.capacity) b->capacity[ii] = static_cast<std::size_t>(*l.capacity);
   }
   for (auto& n : I.nodes) {
     n->queue_inputs = 0;
     for (std::size_t i = 0; i < n->decl->inputs.size(); ++i)
       if (n->input_connected[i] && n->policy[i] == InputPolicy::Queue) ++n->queue_inputs;
     n->parallel = n->decl->concurrency == Concurrency::Parallel;
+    n->bounded = false;
+    for (std::size_t i = 0; i < n->decl->inputs.size(); ++i)
+      if (n->input_connected[i] && n->policy[i] == InputPolicy::Queue && n->capacity[i] > 0)
+        n->bounded = true;
+    n->max_in_flight =
+        n->parallel
+            ? static_cast<std::size_t>(std::max(
+                  1, I.opts.threads > 0 ? I.opts.threads : tbb::info::default_concurrency()))
+            : 1;
     n->direct = n->decl->inputs.size() == 1 && n->input_connected[0] &&
                 n->policy[0] == InputPolicy::Queue && !n->decl->inputs[0].collect_set;
   }
@@ -729,9 +976,19 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
 Executor::~Executor() = default;
 
 void Executor::stop() {
-  impl_->stop_requested = true;
-  impl_->stopping = true;
-  if (impl_->flow_graph) impl_->flow_graph->cancel();
+  Impl& I = *impl_;
+  I.stop_requested = true;
+  if (I.live) {
+    // Live: sources end (and are woken from device waits); work in flight drains normally.
+    I.sources_stop = true;
+    for (auto& n : I.nodes)
+      if (n->decl->is_source) n->node->interrupt();
+    I.sim_cv.notify_all();
+    for (auto& n : I.nodes) n->gate_cv.notify_all();
+    return;
+  }
+  I.stopping = true;
+  if (I.flow_graph) I.flow_graph->cancel();
 }
 
 Node* Executor::node(std::string_view id) const {
@@ -758,6 +1015,36 @@ std::vector<NodeReport> Executor::reports() const {
       nr.time_ms_max = static_cast<double>(n->max_time()) / 1e6;
     }
     nr.progress = n->progress;
+    {
+      std::lock_guard lock(n->lat_mutex);
+      if (!n->lat_ring.empty()) {
+        std::vector<std::int64_t> v = n->lat_ring;
+        std::sort(v.begin(), v.end());
+        nr.latency_ms_p50 = static_cast<double>(v[v.size() / 2]) / 1e6;
+        nr.latency_ms_p99 =
+            static_cast<double>(v[std::min(v.size() - 1, v.size() * 99 / 100)]) / 1e6;
+        nr.latency_ms_max = static_cast<double>(n->lat_max) / 1e6;
+      }
+    }
+    {
+      std::lock_guard lock(n->gate_mutex);
+      const std::int64_t now_ns = impl_->now();
+      for (std::size_t i = 0; i < n->decl->inputs.size(); ++i) {
+        InputReport ir;
+        ir.name = n->decl->inputs[i].name;
+        ir.depth = n->pending[i].fifo.size() + n->pending[i].complete.size();
+        ir.drops = n->drops[i];
+        const double max_age = n->decl->inputs[i].max_age_s;
+        ir.stale = n->policy[i] == InputPolicy::Latest && max_age > 0 && n->input_connected[i] &&
+                   (n->latest[i].empty() ||
+                    now_ns - n->latest[i].timestamp_ns > static_cast<std::int64_t>(max_age * 1e9));
+        nr.inputs.push_back(std::move(ir));
+      }
+    }
+    if (impl_->ran) {
+      const double secs = static_cast<double>(impl_->now()) / 1e9;
+      if (secs > 0) nr.rate_hz = static_cast<double>(nr.messages_out) / secs;
+    }
     r.push_back(std::move(nr));
   }
   return r;
@@ -796,9 +1083,10 @@ RunResult Executor::run() {
   }
 
   auto body = [&] {
-    I.build_flow();
-    for (auto& n : I.nodes)
-      if (n->decl->is_source) I.schedule_source(*n);
+    if (!I.live) {
+      for (auto& n : I.nodes)
+        if (n->decl->is_source) I.schedule_source(*n);
+    }
     I.flow_graph->wait_for_all();
     // finish() in topological order; anything a node emits there drains before the next.
     for (NodeRt* n : I.topo) {
@@ -815,8 +1103,12 @@ RunResult Executor::run() {
   };
   // An explicit arena: its size is the thread count asked for (TBB's global_control still caps
   // it), and source steps are enqueued into it.
-  tbb::task_arena arena(I.opts.threads > 0 ? I.opts.threads : tbb::task_arena::automatic);
+  // Live runs reserve no slot for the run thread: workers carry the graph while it schedules.
+  tbb::task_arena arena(I.opts.threads > 0 ? I.opts.threads : tbb::task_arena::automatic,
+                        I.live ? 0 : 1);
   I.arena = &arena;
+  arena.execute([&] { I.build_flow(); });
+  if (I.live) I.run_live(arena);
   arena.execute(body);
   I.arena = nullptr;
 

@@ -23,6 +23,14 @@ namespace cathflow {
 enum class NodeState { Idle, Running, Done, Warning, Error };
 std::string_view to_string(NodeState s);
 
+/// Live state of one input (live runs).
+struct InputReport {
+  std::string name;
+  std::size_t depth = 0;    // messages waiting
+  std::uint64_t drops = 0;  // dropped by drop_oldest (per link: an input takes one link)
+  bool stale = false;       // latest input older than its max age
+};
+
 struct NodeReport {
   std::string id;
   std::string type;
@@ -34,6 +42,10 @@ struct NodeReport {
   double time_ms_total = 0;
   double time_ms_max = 0;
   double progress = 0;  // 0..1 when the node reports it
+  // Live runs: output rate and latency from the source timestamp to this node's output.
+  double rate_hz = 0;
+  double latency_ms_p50 = 0, latency_ms_p99 = 0, latency_ms_max = 0;
+  std::vector<InputReport> inputs;
 };
 
 enum class RunStatus { Ok, Error, Stopped, Invalid };
@@ -52,9 +64,19 @@ struct RunResult {
   json to_json() const;
 };
 
+enum class ClockKind {
+  Realtime,   // sources are paced by their messages' timestamps against the wall clock
+  Simulated,  // as fast as possible, in timestamp order across sources, deterministically
+};
+
 struct RunOptions {
   int threads = 0;                // 0 = TBB's default
   std::filesystem::path out_dir;  // `--out`
+  /// Live run: each source runs on its own thread until it ends, stop() or `duration_s`;
+  /// sources are paced by `clock`; the report has rates, latencies, queue depths and drops.
+  bool live = false;
+  ClockKind clock = ClockKind::Realtime;
+  double duration_s = 0;  // live runs: stop after this much run-clock time (0 = until stop())
   /// Called from a helper thread about every `progress_interval` while the run goes on.
   std::function<void(const std::vector<NodeReport>&)> on_progress;
   std::chrono::milliseconds progress_interval{500};

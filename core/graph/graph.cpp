@@ -188,7 +188,7 @@ Link& Graph::add_link(const PortRef& from, const PortRef& to) {
   const ConnectCheck c = can_connect(from, to);
   if (!c)
     throw std::invalid_argument("cannot link " + from.str() + " -> " + to.str() + ": " + c.reason);
-  links_.push_back(Link{from, to, std::nullopt, -1});
+  links_.push_back(Link{from, to, std::nullopt, std::nullopt, -1});
   return links_.back();
 }
 

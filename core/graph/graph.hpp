@@ -36,6 +36,7 @@ struct Link {
   PortRef from;                       // an output
   PortRef to;                         // an input
   std::optional<std::string> policy;  // per-link override: "queue", "latest", "drop_oldest"
+  std::optional<int> capacity;        // per-link queue bound (queue and drop_oldest)
   int json_index = -1;
 };
 

@@ -102,7 +102,7 @@ void dump_compact(const json& v, std::string& out) {
 
 const std::set<std::string> kTopKeys = {"format", "version", "doc", "nodes", "links", "ui", "meta"};
 const std::set<std::string> kNodeKeys = {"id", "type", "params", "ui", "doc"};
-const std::set<std::string> kLinkKeys = {"from", "to", "policy"};
+const std::set<std::string> kLinkKeys = {"from", "to", "policy", "capacity"};
 
 std::string key_list(const std::set<std::string>& keys, std::initializer_list<const char*> order) {
   std::string r;
@@ -282,7 +282,7 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
         for (auto it = l.begin(); it != l.end(); ++it)
           if (!kLinkKeys.count(it.key()))
             add(at + "/" + it.key(),
-                "unknown link key '" + it.key() + "'; keys are: from, to, policy");
+                "unknown link key '" + it.key() + "'; keys are: from, to, policy, capacity");
         Link link;
         link.json_index = static_cast<int>(i);
         bool ok = true;
@@ -312,6 +312,16 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
             ok = false;
           } else {
             link.policy = l["policy"].get<std::string>();
+          }
+        }
+        if (l.contains("capacity")) {
+          if (!l["capacity"].is_number_integer() || l["capacity"].get<long long>() < 1 ||
+              l["capacity"].get<long long>() > 1000000) {
+            add(at + "/capacity",
+                "expected a queue capacity between 1 and 1000000, found " + kind(l["capacity"]));
+            ok = false;
+          } else {
+            link.capacity = l["capacity"].get<int>();
           }
         }
         if (ok) r.graph.links().push_back(std::move(link));
@@ -370,6 +380,7 @@ json graph_to_json(const Graph& g) {
     o["from"] = l.from.str();
     o["to"] = l.to.str();
     if (l.policy) o["policy"] = *l.policy;
+    if (l.capacity) o["capacity"] = *l.capacity;
     links.push_back(std::move(o));
   }
   j["links"] = std::move(links);

@@ -224,8 +224,14 @@ class Context {
   virtual void progress(double fraction) = 0;
   /// True once the run is stopping (cancelled, failed, or stop requested): return promptly.
   virtual bool stop_requested() const = 0;
-  /// The run clock, in nanoseconds.
+  /// The run clock, in nanoseconds (simulated time in simulated live runs).
   virtual std::int64_t now_ns() const = 0;
+  /// Waits on the run clock (a device source polling for data uses this, never an unbounded
+  /// blocking call). Returns false as soon as the run is stopping. In simulated runs it returns
+  /// at once: time advances by the timestamps of what sources emit.
+  virtual bool wait_for_ns(std::int64_t ns) { return !stop_requested(); }
+  /// True in live runs (`cathflow run --live`).
+  virtual bool is_live() const { return false; }
 
   virtual const NodeDecl& decl() const = 0;
 };
@@ -241,6 +247,9 @@ class Node {
   virtual bool generate(Context&) { return false; }
   /// Called once after all work has drained (or the run stopped): flush and close files here.
   virtual void finish(Context&) {}
+  /// Sources: called from another thread when the run stops, to unblock a generate() that waits
+  /// on a device (close the descriptor, notify the condition variable ...). Must be thread-safe.
+  virtual void interrupt() {}
 };
 
 // ---------------------------------------------------------------------------------------------

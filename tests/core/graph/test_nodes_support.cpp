@@ -1,6 +1,8 @@
 // Node types used only by the core tests: a thrower, a set collector, a shuffled set source, a
 // queue+latest join, and a node with enum and vec3 params.
 #include <algorithm>
+#include <atomic>
+#include <condition_variable>
 #include <random>
 #include <stdexcept>
 #include <thread>
@@ -114,6 +116,147 @@ class Modes final : public Node {
   }
 };
 CATHFLOW_REGISTER_NODE(Modes);
+
+}  // namespace
+}  // namespace cathflow::test
+
+// ---- live-execution test nodes -------------------------------------------------------------
+namespace cathflow::test {
+namespace {
+
+class Ticker final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.Ticker", "Emits i at timestamp start + i * period, count times.")
+        .source()
+        .output("out", "Int", "ticks")
+        .param(ParamDecl::integer("count", 10, "ticks").range(0, 1e9))
+        .param(ParamDecl::real("period_ms", 10, "spacing").with_unit("ms"))
+        .param(ParamDecl::real("start_ms", 0, "first timestamp").with_unit("ms"));
+  }
+  void configure(const Params& p) override {
+    count_ = p.get_int("count");
+    period_ = p.get_float("period_ms");
+    start_ = p.get_float("start_ms");
+  }
+  bool generate(Context& ctx) override {
+    if (i_ >= count_) return false;
+    EmitMeta meta{static_cast<std::int64_t>((start_ + period_ * static_cast<double>(i_)) * 1e6),
+                  static_cast<std::uint64_t>(i_),
+                  {}};
+    ctx.emit("out", std::make_shared<const std::int64_t>(i_), meta);
+    ++i_;
+    return i_ < count_;
+  }
+
+ private:
+  std::int64_t count_ = 10, i_ = 0;
+  double period_ = 10, start_ = 0;
+};
+CATHFLOW_REGISTER_NODE(Ticker);
+
+/// Emits big frames (a vector of bytes carried as a String payload) at timestamp 0: all due at
+/// once, to flood a slow consumer.
+class Flood final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.Flood", "Emits `count` payloads of `bytes` bytes, all due at once.")
+        .source()
+        .output("out", "String", "big payloads")
+        .param(ParamDecl::integer("count", 100, "payloads").range(0, 1e9))
+        .param(ParamDecl::integer("bytes", 1 << 20, "bytes per payload").range(0, 1e9));
+  }
+  void configure(const Params& p) override {
+    count_ = p.get_int("count");
+    bytes_ = static_cast<std::size_t>(p.get_int("bytes"));
+  }
+  bool generate(Context& ctx) override {
+    if (i_ >= count_) return false;
+    EmitMeta meta{0, static_cast<std::uint64_t>(i_), {}};
+    ctx.emit("out", std::make_shared<const std::string>(bytes_, static_cast<char>('a' + i_ % 26)),
+             meta);
+    ++i_;
+    return i_ < count_;
+  }
+
+ private:
+  std::int64_t count_ = 0, i_ = 0;
+  std::size_t bytes_ = 0;
+};
+CATHFLOW_REGISTER_NODE(Flood);
+
+/// A serial consumer that takes `ms` per message.
+class SlowSerial final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.SlowSerial", "Takes `ms` per message, one at a time.")
+        .input("in", "Any", "messages")
+        .param(ParamDecl::real("ms", 5, "time per message").with_unit("ms"));
+  }
+  void configure(const Params& p) override { ms_ = p.get_float("ms"); }
+  void process(Context& ctx) override {
+    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms_));
+    ++seen_;
+  }
+  std::atomic<int> seen_{0};
+
+ private:
+  double ms_ = 5;
+};
+CATHFLOW_REGISTER_NODE(SlowSerial);
+
+/// A source that blocks "waiting for device data" that never arrives: either on its own
+/// condition variable (woken by interrupt()) or through Context::wait_for_ns.
+class BlockedSource final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.BlockedSource", "Blocks waiting for data that never comes.")
+        .source()
+        .output("out", "Int", "never")
+        .param(ParamDecl::choice("wait", "interrupt", {"interrupt", "context"}, "how it waits"));
+  }
+  void configure(const Params& p) override { use_ctx_ = p.get_enum("wait") == "context"; }
+  bool generate(Context& ctx) override {
+    if (use_ctx_) return ctx.wait_for_ns(3600LL * 1000000000LL);  // an hour
+    std::unique_lock lock(m_);
+    cv_.wait(lock, [&] { return interrupted_; });
+    return false;
+  }
+  void interrupt() override {
+    std::lock_guard lock(m_);
+    interrupted_ = true;
+    cv_.notify_all();
+  }
+
+ private:
+  bool use_ctx_ = false;
+  std::mutex m_;
+  std::condition_variable cv_;
+  bool interrupted_ = false;
+};
+CATHFLOW_REGISTER_NODE(BlockedSource);
+
+/// Emits 1 when its held input is stale, else 0, for each frame.
+class StaleProbe final : public Node {
+ public:
+  static NodeDecl declare() {
+    InputDecl held;
+    held.name = "held";
+    held.type = "Int";
+    held.doc = "sample-and-hold value that goes stale after 50 ms";
+    held.policy = InputPolicy::Latest;
+    held.max_age_s = 0.05;
+    held.optional = true;
+    return NodeDecl("test.StaleProbe", "Emits 1 when `held` is stale, else 0.")
+        .input("frame", "Int", "frames")
+        .input(std::move(held))
+        .output("out", "Int", "staleness per frame");
+  }
+  void process(Context& ctx) override {
+    ctx.emit("out", std::make_shared<const std::int64_t>(ctx.is_stale("held") ? 1 : 0));
+  }
+};
+CATHFLOW_REGISTER_NODE(StaleProbe);
 
 }  // namespace
 }  // namespace cathflow::test
