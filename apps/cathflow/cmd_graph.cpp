@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <thread>
 
@@ -123,7 +124,42 @@ struct RunArgs {
   std::string out;
   std::string report;
   int threads = 0;
+  bool live = false;
+  double duration = 0;
+  bool simulated = false;
+  bool realtime = false;
 };
+
+// One status line per second in live runs: per node its output rate, latency p99 from the
+// source timestamp, and any queue depth, drops or stale input.
+void print_live_status(const std::vector<NodeReport>& rs) {
+  // Rates over the last interval, from the change of each node's counts.
+  static std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>>
+      last;
+  const auto now = std::chrono::steady_clock::now();
+  std::string line = "[live]";
+  for (const auto& r : rs) {
+    const std::uint64_t count = std::max(r.calls, r.messages_out);
+    double hz = r.rate_hz;
+    if (auto it = last.find(r.id); it != last.end()) {
+      const double dt = std::chrono::duration<double>(now - it->second.second).count();
+      if (dt > 0) hz = static_cast<double>(count - it->second.first) / dt;
+    }
+    last[r.id] = {count, now};
+    char buf[160];
+    std::snprintf(buf, sizeof buf, " %s %.1fHz p99 %.1fms", r.id.c_str(), hz, r.latency_ms_p99);
+    line += buf;
+    for (const auto& in : r.inputs) {
+      if (in.depth > 0 || in.drops > 0 || in.stale) {
+        std::snprintf(buf, sizeof buf, " [%s depth %zu drops %llu%s]", in.name.c_str(), in.depth,
+                      static_cast<unsigned long long>(in.drops), in.stale ? " STALE" : "");
+        line += buf;
+      }
+    }
+    line += ";";
+  }
+  std::fprintf(stderr, "%s\n", line.c_str());
+}
 
 // Applies --set NODE.PARAM=VALUE, converting VALUE by the param's declared type.
 bool apply_sets(Graph& g, const std::vector<std::string>& sets, const std::string& file) {
@@ -185,6 +221,17 @@ int run(const RunArgs& a) {
   }
   RunOptions opts;
   opts.threads = a.threads;
+  if (a.simulated && a.realtime) {
+    std::cerr << "run: --realtime and --simulated exclude each other\n";
+    return 2;
+  }
+  if ((a.simulated || a.realtime || a.duration > 0) && !a.live) {
+    std::cerr << "run: --realtime, --simulated and --duration need --live\n";
+    return 2;
+  }
+  opts.live = a.live;
+  opts.clock = a.simulated ? ClockKind::Simulated : ClockKind::Realtime;
+  opts.duration_s = a.duration;
   if (!a.out.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(a.out, ec);
@@ -195,7 +242,10 @@ int run(const RunArgs& a) {
     opts.out_dir = std::filesystem::absolute(a.out);
   }
   const bool tty = isatty(STDERR_FILENO);
-  if (tty) {
+  if (a.live) {
+    opts.progress_interval = std::chrono::milliseconds(1000);
+    opts.on_progress = print_live_status;
+  } else if (tty) {
     opts.on_progress = [](const std::vector<NodeReport>& rs) {
       std::size_t done = 0, running = 0;
       std::uint64_t msgs = 0;
@@ -244,7 +294,7 @@ int run(const RunArgs& a) {
   RunResult res = ex->run();
   finished = true;
   sig_thread.join();
-  if (tty) std::fprintf(stderr, "\n");
+  if (tty && !a.live) std::fprintf(stderr, "\n");
 
   if (!a.report.empty()) {
     try {
@@ -273,7 +323,7 @@ int run(const RunArgs& a) {
       return 3;
     case RunStatus::Stopped:
       std::cerr << a.graph << ": stopped on request; outputs flushed\n";
-      return 4;
+      return a.live ? 0 : 4;  // SIGINT is how a live run normally ends
   }
   return 3;
 }
@@ -314,6 +364,14 @@ Action setup_run(CLI::App& app) {
   cmd->add_option("--report", a->report, "write a JSON run report here");
   cmd->add_option("--threads", a->threads, "worker threads (0 = all cores)")
       ->check(CLI::Range(0, 1024));
+  cmd->add_flag("--live", a->live,
+                "live run: sources run until they end, SIGINT/SIGTERM or --duration");
+  cmd->add_option("--duration", a->duration,
+                  "live runs: stop after this many seconds of run-clock time")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--realtime", a->realtime, "live runs: pace sources by their timestamps (default)");
+  cmd->add_flag("--simulated", a->simulated,
+                "live runs: as fast as possible, in timestamp order, deterministically");
   return {cmd, [a] { return run(*a); }};
 }
 CATHFLOW_CLI_COMMAND(setup_run);

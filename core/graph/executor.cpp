@@ -14,6 +14,7 @@
 #include "core/graph/executor.hpp"
 
 #include <tbb/flow_graph.h>
+#include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/task_arena.h>
 
@@ -22,6 +23,7 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <unordered_map>
 
@@ -420,7 +422,7 @@ class ContextImpl final : public Context {
     m.seq = meta.seq;
     m.set = meta.set;
     m.source = n_.id;
-    if (ex_.live) n_.record_latency(ex_.now() - meta.timestamp_ns);
+    if (ex_.live && f_ == nullptr) n_.record_latency(ex_.now() - meta.timestamp_ns);
     {
       auto sl = n_.slot();
       sl.add(sl.s.msgs_out, 1);
@@ -700,6 +702,11 @@ void Executor::Impl::fire(NodeRt& n, const Firing& f) {
   auto sl = n.slot();
   sl.add(sl.s.calls, 1);
   sl.time(dt);
+  // Live runs: latency from the trigger's source timestamp to the end of this firing.
+  if (live) {
+    const Message& t = ctx.trigger();
+    if (!t.empty()) n.record_latency(now() - t.timestamp_ns);
+  }
 }
 
 // One generate() call per task. The next call is *enqueued* (the arena's FIFO queue), behind the
@@ -849,13 +856,10 @@ void Executor::Impl::run_live(tbb::task_arena& arena) {
         sim_cv.notify_all();
       }
     } else {
-      for (;;) {
-        flow_graph->wait_for_all();
-        std::unique_lock lock(sim_mutex);
-        if (stopping || sources_stop || sources_running == 0) break;
-        if (limit > 0 && now() >= limit) break;
-        sim_cv.wait_for(lock, std::chrono::milliseconds(2));
-      }
+      // The workers carry the graph; this thread only watches the sources and the duration.
+      std::unique_lock lock(sim_mutex);
+      while (!(stopping || sources_stop || sources_running == 0) && !(limit > 0 && now() >= limit))
+        sim_cv.wait_for(lock, std::chrono::milliseconds(5));
     }
   });
   // End of the run: sources stop (woken from any wait), then what is in flight drains.
@@ -1043,7 +1047,8 @@ std::vector<NodeReport> Executor::reports() const {
     }
     if (impl_->ran) {
       const double secs = static_cast<double>(impl_->now()) / 1e9;
-      if (secs > 0) nr.rate_hz = static_cast<double>(nr.messages_out) / secs;
+      if (secs > 0)
+        nr.rate_hz = static_cast<double>(n->decl->is_source ? nr.messages_out : nr.calls) / secs;
     }
     r.push_back(std::move(nr));
   }
@@ -1104,8 +1109,11 @@ RunResult Executor::run() {
   // An explicit arena: its size is the thread count asked for (TBB's global_control still caps
   // it), and source steps are enqueued into it.
   // Live runs reserve no slot for the run thread: workers carry the graph while it schedules.
-  tbb::task_arena arena(I.opts.threads > 0 ? I.opts.threads : tbb::task_arena::automatic,
-                        I.live ? 0 : 1);
+  const int conc = I.opts.threads > 0 ? I.opts.threads : tbb::info::default_concurrency();
+  // TBB's pool has hardware - 1 workers by default; a live run wants `conc` of them.
+  std::optional<tbb::global_control> workers;
+  if (I.live) workers.emplace(tbb::global_control::max_allowed_parallelism, conc + 1);
+  tbb::task_arena arena(conc, I.live ? 0 : 1);
   I.arena = &arena;
   arena.execute([&] { I.build_flow(); });
   if (I.live) I.run_live(arena);

@@ -1,6 +1,7 @@
 // The `cathflow` command line: the malformed-graph corpus, list-nodes --json, run with --set,
 // --out and --report, dot, exit codes.
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -141,4 +142,42 @@ TEST_CASE("dot prints Graphviz text; usage errors exit 2; --help exits 0") {
   REQUIRE(cathflow_cli("run").exit_code == 2);
   REQUIRE(cathflow_cli("run --help").exit_code == 0);
   REQUIRE(cathflow_cli("validate /nonexistent.json").exit_code == 2);
+}
+
+TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with the report") {
+  auto dir = temp_dir("cli_live");
+  const auto graph = dir / "live.json";
+  std::ofstream(graph) << R"({"format": "cathflow-graph", "version": 1,
+    "nodes": [{"id": "src", "type": "core.Counter", "params": {"count": 1000000000, "batch": 1}},
+              {"id": "sink", "type": "core.Sink", "params": {"write": false}}],
+    "links": [{"from": "src.out", "to": "sink.in", "policy": "drop_oldest", "capacity": 10}]})";
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = cathflow_cli("run " + shell_quote(graph.string()) + " --live --duration 1.6 --report " +
+                        shell_quote((dir / "r.json").string()));
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(secs < 5);
+  REQUIRE_THAT(r.output, Catch::Contains("[live] src"));
+  json rep = json::parse(read_text(dir / "r.json"));
+  REQUIRE(rep["status"] == "ok");
+  const auto& sink = rep["nodes"]["sink"];
+  REQUIRE(sink["rate_hz"].get<double>() > 0);
+  REQUIRE(sink.contains("latency_ms"));
+  REQUIRE(sink["latency_ms"].contains("p99"));
+  REQUIRE(sink["calls"].get<std::uint64_t>() + sink["inputs"]["in"]["drops"].get<std::uint64_t>() ==
+          sink["messages_in"].get<std::uint64_t>());
+
+  // SIGINT: clean stop, report written with status "stopped".
+  auto sig = run_command(
+      "timeout -s INT 1 " + shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
+      shell_quote(graph.string()) + " --live --report " + shell_quote((dir / "s.json").string()));
+  INFO(sig.output);
+  REQUIRE(sig.exit_code == 0);
+  rep = json::parse(read_text(dir / "s.json"));
+  REQUIRE(rep["status"] == "stopped");
+
+  auto bad = cathflow_cli("run " + shell_quote(graph.string()) + " --simulated");
+  REQUIRE(bad.exit_code == 2);
+  REQUIRE_THAT(bad.output, Catch::Contains("need --live"));
 }
