@@ -170,7 +170,7 @@ TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with 
 
   // SIGINT: clean stop, report written with status "stopped".
   auto sig = run_command(
-      "timeout -s INT 1 " + shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
+      "timeout --preserve-status -s INT 1 " + shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
       shell_quote(graph.string()) + " --live --report " + shell_quote((dir / "s.json").string()));
   INFO(sig.output);
   REQUIRE(sig.exit_code == 0);
