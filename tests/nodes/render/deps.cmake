@@ -1,0 +1,2 @@
+find_package(OpenCV REQUIRED core imgcodecs)
+set(CATHFLOW_TEST_LIBS ${OpenCV_LIBS})
