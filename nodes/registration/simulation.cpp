@@ -31,9 +31,15 @@ VolumeGeometry oblique_mri(const Vec3& centre) {
 }  // namespace
 
 SimulatedSuite default_simulated_suite(double primary_deg, double secondary_deg) {
+  const Vec3 heart{15, 25, -30};
+  return make_simulated_suite(oblique_mri(heart), heart, primary_deg, secondary_deg);
+}
+
+SimulatedSuite make_simulated_suite(const VolumeGeometry& mri, const Vec3& heart_centre_patient,
+                                    double primary_deg, double secondary_deg) {
   SimulatedSuite s;
-  s.heart_centre_patient = {15, 25, -30};
-  s.mri = oblique_mri(s.heart_centre_patient);
+  s.heart_centre_patient = heart_centre_patient;
+  s.mri = mri;
   s.position = PatientPosition::HFS;
   s.scanner_to_mr_table = {Mat4::translation({0, -118, 1150}), "mr_scanner", kFrameMrTable};
   s.mr_to_xray_table = {Mat4::translation({1.8, -0.6, -3150.4}), kFrameMrTable, kFrameXrayTable};

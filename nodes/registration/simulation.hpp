@@ -40,6 +40,9 @@ struct SimulatedSuite {
 /// about 400 x 150 mm, the C-arm tool about 300 x 300 mm, each roughly a metre from the
 /// isocentre (lever arms of that size are what make tracking noise matter).
 SimulatedSuite default_simulated_suite(double primary_deg = 30, double secondary_deg = 15);
+/// The same suite around a given MRI geometry and heart position (e.g. the phantom's).
+SimulatedSuite make_simulated_suite(const VolumeGeometry& mri, const Vec3& heart_centre_patient,
+                                    double primary_deg, double secondary_deg);
 
 /// patient -> mr_table (patient position, then the scanner -> table calibration).
 Transform suite_patient_to_mr_table(const SimulatedSuite& s);
