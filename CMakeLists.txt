@@ -7,7 +7,7 @@ option(CATHFLOW_BUILD_EDITOR "Build the ImGui editor (needs GLFW, OpenGL, Dear I
 option(CATHFLOW_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(CATHFLOW_BUILD_EXAMPLES "Build the examples in examples/" ON)
 option(CATHFLOW_BUILD_RENDER "Build nodes/render (OpenGL)" ON)
-option(CATHFLOW_SANITIZE "Build with sanitizers: address (ASan+UBSan) or thread" "")
+set(CATHFLOW_SANITIZE "" CACHE STRING "Build with sanitizers: address (ASan+UBSan) or thread; empty for none")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -318,6 +318,13 @@ struct Executor::Impl {
   std::condition_variable sim_cv;
   std::size_t sources_running = 0;  // guarded by sim_mutex
 
+  // Flow nodes unregister from their graph when destroyed: they must go before the graph.
+  ~Impl() {
+    if (flow_graph) flow_graph->wait_for_all();
+    for (auto& n : nodes) n->flow.reset();
+    flow_graph.reset();
+  }
+
   std::int64_t now() const { return simulated ? sim_now.load() : steady_ns() - t0; }
   bool pace(NodeRt& n, std::int64_t ts);
   void run_live(tbb::task_arena& arena);

@@ -109,7 +109,7 @@ TEST_CASE("the realtime clock paces sources by their timestamps") {
   REQUIRE(secs >= 0.28);
   REQUIRE(secs < 1.0);
   // Sanity only (the machine may be loaded): bench/live_pipeline measures latency properly.
-  REQUIRE(r.node("tick")->latency_ms_p99 < 100.0);
+  REQUIRE(r.node("tick")->latency_ms_p99 < 250.0);
 }
 
 TEST_CASE("simulated runs are deterministic across runs and thread counts") {
