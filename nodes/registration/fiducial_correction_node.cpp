@@ -38,7 +38,17 @@ class FiducialCorrection final : public Node {
                                "warn when the RMS reprojection error after correction exceeds "
                                "this")
                    .range(0, 1e4)
-                   .with_unit("px"));
+                   .with_unit("px"))
+        .param(ParamDecl::real("max_correction_mm", 10.0,
+                               "warn when the correction moves the fiducials' centroid by more "
+                               "than this (a large correction means the chain or the picks are "
+                               "wrong)")
+                   .range(0, 1e4)
+                   .with_unit("mm"))
+        .param(ParamDecl::real("max_correction_deg", 5.0,
+                               "warn when the correction rotates by more than this")
+                   .range(0, 180)
+                   .with_unit("deg"));
   }
 
   void configure(const Params& p) override {
@@ -59,6 +69,8 @@ class FiducialCorrection final : public Node {
       throw CalibrationError(f.file, "/fiducials/points", "at least 4 fiducials",
                              std::to_string(points_.size()));
     max_rms_px_ = p.get_float("max_rms_px");
+    max_correction_mm_ = p.get_float("max_correction_mm");
+    max_correction_deg_ = p.get_float("max_correction_deg");
   }
 
   void process(Context& ctx) override {
@@ -85,6 +97,13 @@ class FiducialCorrection final : public Node {
       ctx.warn("fiducial RMS reprojection error " + std::to_string(fit.rms_after_px) +
                " px exceeds max_rms_px " + std::to_string(max_rms_px_) +
                ": check the fiducial picks in " + file_);
+    if (fit.translation_mm > max_correction_mm_ || fit.rotation_deg > max_correction_deg_) {
+      std::snprintf(buf, sizeof buf,
+                    "the fiducial correction is large (%.2f mm, %.2f deg; limits %.2f mm, %.2f "
+                    "deg): check the registration chain and the fiducial picks in ",
+                    fit.translation_mm, fit.rotation_deg, max_correction_mm_, max_correction_deg_);
+      ctx.warn(buf + file_);
+    }
     ctx.emit("projection", std::make_shared<const Projection>(fit.corrected));
     ctx.emit("correction", std::make_shared<const Transform>(fit.correction));
     ctx.emit("rms_px", std::make_shared<const double>(fit.rms_after_px));
@@ -96,6 +115,7 @@ class FiducialCorrection final : public Node {
   std::vector<Vec3> points_;
   std::vector<std::array<double, 2>> pixels_;
   double max_rms_px_ = 3;
+  double max_correction_mm_ = 10, max_correction_deg_ = 5;
 };
 CATHFLOW_REGISTER_NODE(FiducialCorrection);
 

@@ -128,9 +128,9 @@ XaGeometryRead read_xa_geometry(const std::filesystem::path& path, const CArmGeo
   const bool has_col =
       take(DCM_ImagerPixelSpacing, "Imager Pixel Spacing (column)", col_sp, "mm", 1);
   if (has_row && !has_col) col_sp = row_sp;  // one value: square pixels
-  if (!has_row) {
-    defaulted(DCM_ImagerPixelSpacing, "Imager Pixel Spacing", g.pixel_spacing_mm[0], "mm (u)");
-  }
+  if (!has_row)
+    out.defaulted.push_back("Imager Pixel Spacing (0018,1164) absent: used " + num(col_sp) + " x " +
+                            num(row_sp) + " mm (column x row)");
   g.pixel_spacing_mm = {col_sp, row_sp};
   double rows = g.height, cols = g.width;
   if (!take(DCM_Rows, "Rows", rows, "")) defaulted(DCM_Rows, "Rows", rows, "");

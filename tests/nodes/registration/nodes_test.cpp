@@ -342,6 +342,15 @@ TEST_CASE("FiducialCorrection recovers the documented example's motion", "[regis
   REQUIRE(rms.size() == 1);
   CHECK(std::stod(rms[0].value) < 0.01);
   CHECK_THAT(r.node("fix")->message, Catch::Contains("6 fiducials"));
+  CHECK(r.node("fix")->state == NodeState::Done);
+
+  // The same correction against a 1 mm limit: a warning on the node.
+  Graph g1 = g;
+  g1.set_param("fix", "max_correction_mm", 1.0);
+  const RunResult r1 = run_graph(g1);
+  REQUIRE(r1.status == RunStatus::Ok);
+  CHECK(r1.node("fix")->state == NodeState::Warning);
+  CHECK_THAT(r1.node("fix")->message, Catch::Contains("the fiducial correction is large (2.50 mm"));
 
   // Fiducials in another frame than the projection: refused naming both.
   Graph g2;
