@@ -51,7 +51,7 @@ void require_truncations_rejected(const std::string& type, const std::vector<std
 
 }  // namespace
 
-TEST_CASE("every built-in codec round-trips its payload exactly") {
+TEST_CASE("every built-in codec round-trips its payload exactly", "[record]") {
   const std::vector<std::string> expected = {"CardiacPhase", "EcgSamples", "Float",      "Image2D",
                                              "Int",          "Pose",       "Projection", "RPeak",
                                              "String",       "Transform",  "XrayFrame"};
@@ -170,7 +170,7 @@ TEST_CASE("every built-in codec round-trips its payload exactly") {
   REQUIRE(pr2->source_to_isocentre_mm == 750);
 }
 
-TEST_CASE("a large X-ray frame round-trips (bulk pixel copy)") {
+TEST_CASE("a large X-ray frame round-trips (bulk pixel copy)", "[record]") {
   XrayFrame f;
   f.width = 1024;
   f.height = 1024;
@@ -183,7 +183,7 @@ TEST_CASE("a large X-ray frame round-trips (bulk pixel copy)") {
   REQUIRE(f2->pixels == f.pixels);
 }
 
-TEST_CASE("malformed payload bytes are a clear CodecError, never a crash") {
+TEST_CASE("malformed payload bytes are a clear CodecError, never a crash", "[record]") {
   SECTION("types without a codec are named") {
     REQUIRE_THROWS_WITH(
         CodecRegistry::instance().require("Volume"),

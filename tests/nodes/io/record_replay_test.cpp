@@ -5,6 +5,7 @@
 #include <chrono>
 #include <fstream>
 
+#include "core/graph/codec.hpp"
 #include "core/graph/executor.hpp"
 #include "core/nodes/basic_nodes.hpp"
 #include "core/types/image.hpp"
@@ -149,7 +150,8 @@ std::string describe(const RunResult& r) {
 
 }  // namespace
 
-TEST_CASE("replaying a recorded live run through the same processing reproduces its outputs") {
+TEST_CASE("replaying a recorded live run through the same processing reproduces its outputs",
+          "[record]") {
   const fs::path dir = test::temp_dir("record_replay_same");
   const fs::path session = dir / "session";
   // Live (simulated clock) run: ECG at 100 Hz and frames at 30/s into timing-dependent processing;
@@ -231,7 +233,8 @@ TEST_CASE("replaying a recorded live run through the same processing reproduces 
   REQUIRE(sink_lines(ex, "sink") == live_out);
 }
 
-TEST_CASE("the replay speed factor rescales timestamps: 1 s at speed 4 plays in about 0.25 s") {
+TEST_CASE("the replay speed factor rescales timestamps: 1 s at speed 4 plays in about 0.25 s",
+          "[record]") {
   const fs::path dir = test::temp_dir("record_replay_speed");
   {
     auto s = io::SessionWriter::open(dir);
@@ -276,7 +279,8 @@ TEST_CASE("the replay speed factor rescales timestamps: 1 s at speed 4 plays in 
   }
 }
 
-TEST_CASE("looping replays again with timestamps, sequences and sets continuing upwards") {
+TEST_CASE("looping replays again with timestamps, sequences and sets continuing upwards",
+          "[record]") {
   const fs::path dir = test::temp_dir("record_replay_loop");
   {
     auto s = io::SessionWriter::open(dir);
@@ -316,7 +320,8 @@ TEST_CASE("looping replays again with timestamps, sequences and sets continuing 
 }
 
 TEST_CASE(
-    "replay skips damaged records with a warning; bad params and codec-less types are refused") {
+    "replay skips damaged records with a warning; bad params and codec-less types are refused",
+    "[record]") {
   const fs::path dir = test::temp_dir("record_replay_errors");
   SECTION("a damaged record is skipped and reported on the node") {
     {

@@ -87,7 +87,7 @@ std::string problems_text(const ScanResult& s) {
 
 }  // namespace
 
-TEST_CASE("a session records streams and indexes them; the index can be rebuilt") {
+TEST_CASE("a session records streams and indexes them; the index can be rebuilt", "[record]") {
   const fs::path dir = test::temp_dir("record_session_basic");
   {
     auto session = SessionWriter::open(dir);
@@ -145,7 +145,7 @@ TEST_CASE("a session records streams and indexes them; the index can be rebuilt"
                       Catch::Contains("already being recorded"));
 }
 
-TEST_CASE("damaged records are reported and skipped, never a crash") {
+TEST_CASE("damaged records are reported and skipped, never a crash", "[record]") {
   std::vector<std::size_t> off;
   const std::vector<std::uint8_t> good = make_stream(10, &off);
   ScanResult s;
@@ -234,7 +234,7 @@ TEST_CASE("damaged records are reported and skipped, never a crash") {
   }
 }
 
-TEST_CASE("reopening a stream with a torn tail truncates it and reports the recovered records") {
+TEST_CASE("reopening a stream with a torn tail truncates it and reports the recovered records", "[record]") {
   const fs::path dir = test::temp_dir("record_session_torn");
   std::vector<std::size_t> off;
   auto b = make_stream(20, &off);
@@ -255,7 +255,7 @@ TEST_CASE("reopening a stream with a torn tail truncates it and reports the reco
   REQUIRE(s.corrupt == 0);
 }
 
-TEST_CASE("crash recovery: kill -9 a child recording in a loop, then reopen") {
+TEST_CASE("crash recovery: kill -9 a child recording in a loop, then reopen", "[record]") {
   const fs::path dir = test::temp_dir("record_session_crash");
   int acks[2];
   REQUIRE(pipe(acks) == 0);
