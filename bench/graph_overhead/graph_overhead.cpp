@@ -49,7 +49,8 @@ double run_cathflow(std::uint64_t n, int threads) {
   g.add_node("src", "core.Counter", json{{"count", n}});
   std::string prev = "src.out";
   for (int i = 0; i < kPassThrough; ++i) {
-    const std::string id = "p" + std::to_string(i);
+    std::string id = "p";  // (built in two steps: GCC 12 warns falsely on "p" + to_string)
+    id += std::to_string(i);
     g.add_node(id, "core.PassThrough");
     g.add_link(prev, id + ".in");
     prev = id + ".out";
