@@ -209,7 +209,7 @@ class Replayer final : public Node {
     }
     for (std::uint64_t i = 0; i < batch_; ++i) {
       if (ctx.stop_requested()) return false;
-      std::optional<StreamRecord> r = reader_->next();
+      const StreamRecord* r = reader_->next();
       if (!r) {
         report_damage(ctx);
         if (total_ == 0 && !warned_) ctx.warn(reader_->file().string() + " has no records to play");

@@ -216,10 +216,10 @@ void StreamReader::rewind() {
   }
 }
 
-std::optional<StreamRecord> StreamReader::next() {
+const StreamRecord* StreamReader::next() {
   std::optional<std::uint64_t> damaged_from;  // start of a damaged region being skipped
   std::string damage_why;
-  StreamRecord r;
+  StreamRecord& r = rec_;
   for (;;) {
     std::size_t consumed = 0, need = 0;
     std::string why;
@@ -249,7 +249,7 @@ std::optional<StreamRecord> StreamReader::next() {
       scan_.last_timestamp_ns = r.timestamp_ns;
       scan_.max_seq = std::max(scan_.max_seq, r.seq);
       if (r.set.in_set()) scan_.max_set_id = std::max(scan_.max_set_id, r.set.id);
-      return r;
+      return &r;
     }
     // Bad, or NeedMore at the end of the data.
     if (p == Parse::NeedMore && buf_.size() - pos_ == 0) {
@@ -262,7 +262,7 @@ std::optional<StreamRecord> StreamReader::next() {
                         " bytes after the last complete record" +
                         (damage_why.empty() ? "" : " (" + damage_why + ")"));
       }
-      return std::nullopt;
+      return nullptr;
     }
     if (!damaged_from) {
       damaged_from = here;

@@ -98,8 +98,9 @@ class StreamReader {
   StreamReader(const StreamReader&) = delete;
   StreamReader& operator=(const StreamReader&) = delete;
 
-  /// The next valid record, or nullopt at the end (damaged regions are skipped and counted).
-  std::optional<StreamRecord> next();
+  /// The next valid record, or nullptr at the end (damaged regions are skipped and counted). The
+  /// record is the reader's own, reused (its buffers too) by the next call.
+  const StreamRecord* next();
   /// Starts again after the header (keeps the counts of what was found).
   void rewind();
   /// The offset of the record next() returned last.
@@ -117,6 +118,7 @@ class StreamReader {
   bool eof_ = false;
   std::uint64_t last_offset_ = 0;
   ScanResult scan_;
+  StreamRecord rec_;
 };
 
 /// Scans a stream file (bounded memory). Throws std::runtime_error when it cannot be read.

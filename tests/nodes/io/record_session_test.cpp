@@ -234,7 +234,8 @@ TEST_CASE("damaged records are reported and skipped, never a crash", "[record]")
   }
 }
 
-TEST_CASE("reopening a stream with a torn tail truncates it and reports the recovered records", "[record]") {
+TEST_CASE("reopening a stream with a torn tail truncates it and reports the recovered records",
+          "[record]") {
   const fs::path dir = test::temp_dir("record_session_torn");
   std::vector<std::size_t> off;
   auto b = make_stream(20, &off);
