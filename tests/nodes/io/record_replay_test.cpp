@@ -407,3 +407,33 @@ TEST_CASE(
     REQUIRE(io::load_session_index(dir / "out" / "session").streams.at("rec").records == 6);
   }
 }
+
+TEST_CASE("cathflow run --live stopped by SIGINT leaves a complete session and index", "[record]") {
+  const fs::path dir = test::temp_dir("record_cli_sigint");
+  const fs::path graph = dir / "record.json";
+  std::ofstream(graph) << R"({"format": "cathflow-graph", "version": 1,
+    "nodes": [{"id": "src", "type": "core.Counter", "params": {"count": 1000000000, "batch": 64}},
+              {"id": "rec", "type": "io.Recorder", "params": {"session": "session", "stream": "ints"}}],
+    "links": [{"from": "src.out", "to": "rec.in"}]})";
+  const auto sig = test::run_command(
+      "timeout --preserve-status -s INT 0.7 " +
+      test::shell_quote((test::binary_dir() / "bin/cathflow").string()) + " run " +
+      test::shell_quote(graph.string()) + " --live --realtime --report " +
+      test::shell_quote((dir / "report.json").string()));
+  INFO(sig.output);
+  REQUIRE(sig.exit_code == 0);
+  const json rep = json::parse(test::read_text(dir / "report.json"));
+  REQUIRE(rep["status"] == "stopped");
+  const std::uint64_t received = rep["nodes"]["rec"]["messages_in"].get<std::uint64_t>();
+  REQUIRE(received > 0);
+  // The session is next to the graph; its index was written at the clean stop and matches the
+  // stream file, which holds every message the recorder received, intact.
+  int rebuilt = -2;
+  const io::SessionIndex idx = io::load_session_index(dir / "session", &rebuilt);
+  REQUIRE(rebuilt == 0);
+  REQUIRE(idx.streams.at("ints").records == received);
+  const io::ScanResult s = io::scan_stream_file(dir / "session" / "ints.cfstream");
+  REQUIRE(s.records == received);
+  REQUIRE(s.corrupt == 0);
+  REQUIRE(s.torn_bytes == 0);
+}
