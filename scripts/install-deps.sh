@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config git clang-format
   libtbb-dev
-  libcgal-dev libgmp-dev libmpfr-dev libboost-dev
+  libcgal-dev libgmp-dev libmpfr-dev libboost-dev libeigen3-dev
   libopencv-dev
   libglfw3-dev libgl-dev libimgui-dev
   nlohmann-json3-dev

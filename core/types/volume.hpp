@@ -9,6 +9,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,9 @@ struct LabelVolume {
   VolumeGeometry geom;
   std::vector<std::uint8_t> labels;  // 0 = background, >0 = label
   CineInfo cine;
+  /// When the labels come from thresholding an image: the level (image units) they were cut at,
+  /// so surface nodes given that image can place vertices between voxels. NaN: not known.
+  double source_level = std::numeric_limits<double>::quiet_NaN();
 
   std::uint8_t at(int i, int j, int k) const { return labels[geom.index(i, j, k)]; }
 };
