@@ -19,6 +19,10 @@ struct Contour {
   bool converged = true;
   bool flagged = false;  // left the image, collapsed or self-intersected
   std::string note;
+  // Snake diagnostics (0 for contours that were not evolved, e.g. manual ones).
+  int iterations = 0;  // optimiser iterations, summed over scale levels
+  double energy =
+      0;  // final snake energy (dimensionless, see nodes/segmentation/bspline_snake.hpp)
 };
 
 struct ContourSlice {
