@@ -211,3 +211,39 @@ TEST_CASE("frame ring: corrupt headers are refused with the field named") {
   ::munmap(h, sizeof(RingHeader));
   CHECK_THROWS_WITH(FrameRingReader("/cathflow_test_absent"), Catch::Contains("cannot open"));
 }
+
+TEST_CASE("cathflow-grabber-sim plays a DICOM XA cine into the ring for devices.FrameGrabberShm") {
+  CATHFLOW_REQUIRE_SHARED_DATA(xa, "xa/angio_0002.dcm");
+  const auto sim = test::binary_dir() / "bin/cathflow-grabber-sim";
+  if (!std::filesystem::exists(sim)) {
+    WARN("skipped: " << sim << " is not built");
+    return;
+  }
+  const std::string name = unique_name("sim");
+  const pid_t child = ::fork();
+  if (child == 0) {
+    ::execl(sim.c_str(), sim.c_str(), "--source", xa.c_str(), "--segment", name.c_str(), "--fps",
+            "60", "--loops", "1", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  REQUIRE(child > 0);
+  auto node =
+      test::make_node("devices.FrameGrabberShm",
+                      json{{"segment", name}, {"max_frames", 10}, {"open_timeout_s", 10.0}});
+  while (node.node->generate(*node.ctx)) {
+  }
+  const auto frames = node.ctx->take("frames");
+  ::kill(child, SIGTERM);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  REQUIRE(frames.size() == 10);
+  const auto f = frames.back().as<XrayFrame>();
+  CHECK(f->width == 512);
+  CHECK(f->height == 512);
+  CHECK(f->bits == 8);
+  std::uint64_t sum = 0;
+  for (auto v : f->pixels) sum += v;
+  CHECK(sum > 0);
+  for (std::size_t i = 1; i < frames.size(); ++i)
+    CHECK(frames[i].as<XrayFrame>()->frame_number > frames[i - 1].as<XrayFrame>()->frame_number);
+}
