@@ -22,6 +22,7 @@ int run_dicom_info(const DicomInfoOptions& o) {
   try {
     io::DicomScanOptions so;
     so.strict = o.strict;
+    so.keep_datasets = false;  // headers only: nothing is loaded afterwards
     const io::DicomScan scan = io::scan_dicom(o.path, so);
     const auto series = io::assemble_series(scan.frames);
     std::cout << (o.json ? io::describe_scan_json(scan, series) : io::describe_scan(scan, series));

@@ -382,7 +382,8 @@ DicomScan scan_dicom(const fs::path& input, const DicomScanOptions& opt) {
       status[i] = 2;
       return;
     }
-    DcmFileFormat ff;
+    auto keep = std::make_shared<DcmFileFormat>();
+    DcmFileFormat& ff = *keep;
     const OFCondition c = ff.loadFile(f.c_str(), EXS_Unknown, EGL_noChange, 4096, ERM_autoDetect);
     if (c.bad()) {
       status[i] = 3;
@@ -396,6 +397,8 @@ DicomScan scan_dicom(const fs::path& input, const DicomScanOptions& opt) {
     bool non_image = false;
     try {
       per_file[i] = frames_of(ff, f.string(), &non_image);
+      if (opt.keep_datasets)
+        for (auto& fr : per_file[i]) fr.dataset = keep;
     } catch (const std::exception& e) {
       status[i] = 3;
       why[i] = e.what();
@@ -429,6 +432,7 @@ DicomScan scan_dicom(const fs::path& input, const DicomScanOptions& opt) {
   });
   for (std::size_t i = 0; i < files.size(); ++i) {
     scan.files.push_back(files[i].string());
+    if (status[i] == 2) ++scan.not_dicom;
     if (status[i] == 0) {
       for (auto& fr : per_file[i]) scan.frames.push_back(std::move(fr));
     } else if (status[i] == 1) {
@@ -817,7 +821,8 @@ void assemble_one(AssembledSeries& s) {
                        " images have a trigger time that matches no phase of the "
                        "slice with the most phases: " +
                        list_some(unmatched, 4));
-  // Per-phase trigger times (mean over the frames of the phase).
+  // Per-phase trigger times: the mean over the frames of the phase when every slice has every
+  // phase; otherwise the times of the slice with the most phases (the reference).
   for (std::size_t p = 0; p < np; ++p) {
     double sum = 0;
     int cnt = 0;
@@ -826,7 +831,9 @@ void assemble_one(AssembledSeries& s) {
         sum += shown[static_cast<std::size_t>(i)];
         ++cnt;
       }
-    s.phase_trigger_ms.push_back(cnt ? sum / cnt : 0);
+    const int r = s.grid[p][ref];
+    s.phase_trigger_ms.push_back(!all_same_count && r >= 0 ? shown[static_cast<std::size_t>(r)]
+                                                           : (cnt ? sum / cnt : 0));
   }
   if (all_same_count && !by_rank && np > 1 && with_trigger) {
     double worst = 0;
@@ -950,12 +957,22 @@ const AssembledSeries& select_series(const std::vector<AssembledSeries>& all,
 namespace {
 
 // Decodes every frame of one file into float images (rescale applied), rows x cols each.
-std::vector<std::vector<float>> decode_file(const std::string& file,
-                                            const std::vector<const DicomFrame*>& want) {
-  DcmFileFormat ff;
-  OFCondition c =
-      ff.loadFile(file.c_str(), EXS_Unknown, EGL_noChange, DCM_MaxReadLength, ERM_autoDetect);
-  if (c.bad()) throw std::runtime_error(file + ": cannot read DICOM file: " + c.text());
+// Decodes the wanted frames of one file straight into their destinations (rows x cols floats
+// each, rescale applied).
+void decode_file(const std::string& file, const std::vector<const DicomFrame*>& want,
+                 const std::vector<float*>& dst) {
+  // The file parsed by the scan when it was kept (pixel data is read from the file on access),
+  // otherwise a fresh parse.
+  std::shared_ptr<DcmFileFormat> owned;
+  DcmFileFormat* kept = static_cast<DcmFileFormat*>(want.front()->dataset.get());
+  OFCondition c = EC_Normal;
+  if (!kept) {
+    owned = std::make_shared<DcmFileFormat>();
+    c = owned->loadFile(file.c_str(), EXS_Unknown, EGL_noChange, DCM_MaxReadLength, ERM_autoDetect);
+    if (c.bad()) throw std::runtime_error(file + ": cannot read DICOM file: " + c.text());
+    kept = owned.get();
+  }
+  DcmFileFormat& ff = *kept;
   DcmDataset* ds = ff.getDataset();
   const E_TransferSyntax xs = ds->getOriginalXfer();
   const DcmXfer x(xs);
@@ -1001,7 +1018,6 @@ std::vector<std::vector<float>> decode_file(const std::string& file,
     if (repr == 1 && stored == 32) return double(static_cast<std::int32_t>(v));
     return double(v);
   };
-  std::vector<std::vector<float>> out;
   const Uint8* p8 = nullptr;
   const Uint16* p16 = nullptr;
   const Uint32* p32 = nullptr;
@@ -1021,16 +1037,26 @@ std::vector<std::vector<float>> decode_file(const std::string& file,
                              std::to_string(f0.rows) + " rows x " + std::to_string(f0.cols) +
                              " columns x " + std::to_string(f0.frames_in_file) +
                              " frames): truncated file");
-  for (const DicomFrame* f : want) {
-    std::vector<float> img(plane);
+  for (std::size_t w = 0; w < want.size(); ++w) {
+    const DicomFrame* f = want[w];
+    float* img = dst[w];
     const std::size_t off = plane * static_cast<std::size_t>(f->frame);
-    for (std::size_t i = 0; i < plane; ++i) {
-      const std::uint32_t raw = p8 ? p8[off + i] : (p16 ? p16[off + i] : p32[off + i]);
-      img[i] = static_cast<float>(to_value(raw) * f->rescale_slope + f->rescale_intercept);
+    const double a = f->rescale_slope, b = f->rescale_intercept;
+    if (p16 && repr == 0 && shift == 0 && stored == 16) {  // the common case, kept tight
+      for (std::size_t i = 0; i < plane; ++i) img[i] = static_cast<float>(p16[off + i] * a + b);
+    } else {
+      for (std::size_t i = 0; i < plane; ++i) {
+        const std::uint32_t raw = p8 ? p8[off + i] : (p16 ? p16[off + i] : p32[off + i]);
+        img[i] = static_cast<float>(to_value(raw) * a + b);
+      }
     }
-    out.push_back(std::move(img));
   }
-  return out;
+  // A kept dataset no longer needs its pixels in memory: DCMTK drops them if it can reload them
+  // from the file (native pixel data), so memory is reused while the other files decode.
+  if (!owned) {
+    DcmElement* el = nullptr;
+    if (ds->findAndGetElement(DCM_PixelData, el).good() && el) el->compact();
+  }
 }
 
 }  // namespace
@@ -1110,13 +1136,14 @@ std::vector<Volume> load_volumes(const AssembledSeries& s, const LoadOptions& op
   std::exception_ptr failure;
   tbb::parallel_for(std::size_t(0), jobs.size(), [&](std::size_t j) {
     try {
-      auto imgs = decode_file(jobs[j].first, jobs[j].second);
-      for (std::size_t f = 0; f < imgs.size(); ++f) {
-        const auto [op, z] = where.at(jobs[j].second[f]);
-        float* dst = vols[static_cast<std::size_t>(op)].voxels.data() +
-                     static_cast<std::size_t>(z) * imgs[f].size();
-        std::copy(imgs[f].begin(), imgs[f].end(), dst);
+      std::vector<float*> dst;
+      for (const DicomFrame* f : jobs[j].second) {
+        const auto [op, z] = where.at(f);
+        dst.push_back(vols[static_cast<std::size_t>(op)].voxels.data() +
+                      static_cast<std::size_t>(z) * static_cast<std::size_t>(s.rows) *
+                          static_cast<std::size_t>(s.cols));
       }
+      decode_file(jobs[j].first, jobs[j].second, dst);
     } catch (...) {
       std::lock_guard<std::mutex> lock(mu);
       if (!failure) failure = std::current_exception();
@@ -1174,6 +1201,7 @@ std::string describe_scan_json(const DicomScan& scan, const std::vector<Assemble
   j["files_examined"] = scan.files.size();
   j["non_image_objects"] = scan.non_image;
   j["unreadable_files"] = scan.unreadable;
+  j["not_dicom_files"] = scan.not_dicom;
   j["warnings"] = scan.warnings;
   ojson arr = ojson::array();
   for (const auto& s : series) arr.push_back(series_json(s));
@@ -1185,7 +1213,7 @@ std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeri
   std::ostringstream o;
   o << scan.files.size() << " files examined (" << scan.input_kind << "): " << series.size()
     << " image series, " << scan.non_image << " non-image objects skipped, " << scan.unreadable
-    << " unreadable files\n";
+    << " unreadable files, " << scan.not_dicom << " non-DICOM files ignored\n";
   for (const auto& w : scan.warnings) o << "  warning: " << w << "\n";
   int n = 0;
   for (const auto& s : series) {

@@ -17,6 +17,7 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -55,10 +56,14 @@ struct DicomFrame {
   std::vector<int> dimension_index;  // DimensionIndexValues (enhanced)
   double rescale_slope = 1, rescale_intercept = 0;
   bool enhanced = false;
+  /// The parsed file kept from the scan (a DcmFileFormat whose pixel data DCMTK loads lazily), so
+  /// loading does not parse the file again; null when not kept. Opaque to keep DCMTK out of here.
+  std::shared_ptr<void> dataset;
 };
 
 struct DicomScanOptions {
   bool strict = false;  // unreadable / corrupt files are errors instead of skipped with a warning
+  bool keep_datasets = true;  // keep each file's parsed header for load_volumes (no second parse)
 };
 
 struct DicomScan {
@@ -67,6 +72,7 @@ struct DicomScan {
   int non_image = 0;               // DICOM objects without image pixels (skipped)
   std::vector<std::string> non_image_files;
   int unreadable = 0;                 // files DCMTK could not parse (skipped or error)
+  int not_dicom = 0;                  // files that do not look like DICOM (ignored)
   std::vector<std::string> warnings;  // per-file problems, each naming the file
   std::string input_kind;             // "file", "folder", "DICOMDIR"
 };

@@ -87,7 +87,7 @@ int write_phase_dicom(const HeartModel& model, const Volume& v, int phase, const
   const std::string frame = phantom::phantom_uid(o, "frame-of-reference");
   std::vector<Uint16> pixels(static_cast<std::size_t>(nx) * ny);
   for (int k = 0; k < nz; ++k) {
-    const int instance = k * model.phase_count() + phase + 1;  // slice-major, as scanners do
+    const int instance = phase * nz + k + 1;  // phase-major: each phase a contiguous volume
     char name[64];
     std::snprintf(name, sizeof name, "IM%05d.dcm", instance);
     const fs::path file = dir / name;

@@ -297,6 +297,7 @@ TEST_CASE("pydicom MR_small variants load to identical pixels", "[dicom][shared]
   // Truncated: skipped with a warning naming it, or an error when strict.
   const DicomScan scan = scan_dicom(dir / "MR_truncated.dcm");
   CHECK(scan.unreadable == 1);
+  CHECK(scan.not_dicom == 0);
   REQUIRE(scan.warnings.size() == 1);
   CHECK_THAT(scan.warnings[0], Catch::Contains("MR_truncated.dcm") && Catch::Contains("truncated"));
   DicomScanOptions strict;
@@ -327,6 +328,7 @@ TEST_CASE("rvsc-p09: one series, 3 slice positions, slice with 20 phases usable 
   REQUIRE(full < 3);
   CHECK(s.phase_trigger_ms.front() == Approx(0));
   CHECK(s.phase_trigger_ms.back() == Approx(926.25));
+  CHECK(s.phase_trigger_ms[7] == Approx(341.25));  // the full slice's time, not a mix with 322
   // The incomplete phases of the other slices are reported.
   REQUIRE(!s.errors.empty());
   const std::string err = s.errors.back();

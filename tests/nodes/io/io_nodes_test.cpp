@@ -214,3 +214,45 @@ TEST_CASE("cathflow phantom and dicom-info", "[cli]") {
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.output, Catch::Contains("absent") && Catch::Contains("does not exist"));
 }
+
+TEST_CASE("NIfTI reader agrees with dcm2niix's conversion of the phantom (independent LPS check)",
+          "[nodes][nifti]") {
+  const auto probe = test::run_command("dcm2niix -v 2>&1");
+  if (probe.output.find("dcm2nii") == std::string::npos) {
+    WARN("skipped: dcm2niix is not installed");
+    return;
+  }
+  const fs::path dir = test::temp_dir("nifti_dcm2niix");
+  auto o = small_phantom();
+  o.oblique = true;
+  o.phases = 2;
+  const phantom::HeartModel model(o);
+  io::write_phantom(model, dir);
+  fs::create_directories(dir / "nii");
+  const auto r = test::run_command("dcm2niix -z n -b n -f cine -o " +
+                                   test::shell_quote((dir / "nii").string()) + " " +
+                                   test::shell_quote((dir / "dicom").string()));
+  INFO(r.output);
+  REQUIRE(fs::exists(dir / "nii" / "cine.nii"));
+  io::NiftiInfo info;
+  const auto nv = io::read_nifti(dir / "nii" / "cine.nii", &info);
+  REQUIRE(nv.size() == 2);
+  const Volume truth = phantom::render_phase(model, 1);
+  const Mat4 to_truth = inverse(truth.geom.index_to_patient);
+  // Every voxel centre of dcm2niix's image lands on a voxel centre of ours with the same value.
+  const auto& g = nv[1].geom;
+  int checked = 0, equal = 0;
+  for (int k = 0; k < g.size[2]; ++k)
+    for (int j = 0; j < g.size[1]; j += 3)
+      for (int i = 0; i < g.size[0]; i += 3) {
+        const Vec3 q = to_truth.transform_point(g.to_patient({double(i), double(j), double(k)}));
+        const int a = int(std::lround(q.x)), b = int(std::lround(q.y)), c = int(std::lround(q.z));
+        REQUIRE(std::abs(q.x - a) < 1e-3);
+        REQUIRE(std::abs(q.y - b) < 1e-3);
+        REQUIRE(std::abs(q.z - c) < 1e-3);
+        ++checked;
+        equal += nv[1].at(i, j, k) == truth.at(a, b, c);
+      }
+  CHECK(checked > 500);
+  CHECK(equal == checked);
+}

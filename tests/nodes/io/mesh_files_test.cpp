@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "support/test_support.hpp"
 
@@ -152,4 +153,51 @@ TEST_CASE("mesh series folder: series.json, atomic replace, read back", "[mesh]"
   CHECK_THROWS_WITH(read_mesh_series(dir / "vtk"),
                     Catch::Contains("series.json") && Catch::Contains("phase_01.vtk"));
   CHECK_THROWS_WITH(read_mesh_series(dir / "nothing"), Catch::Contains("missing series.json"));
+}
+
+TEST_CASE("mesh files open in VTK's readers (those ParaView and 3D Slicer use)", "[mesh][vtk]") {
+  const auto probe = test::run_command("/usr/bin/python3 -c 'import vtk' 2>&1");
+  if (probe.exit_code != 0) {
+    WARN("skipped: Debian's python3-vtk9 is not installed (" << probe.output << ")");
+    return;
+  }
+  const fs::path dir = test::temp_dir("mesh_vtk_readers");
+  const Mesh m = sphere(15, {3, -4, 50}, 3);
+  const double vol = enclosed_volume_mm3(m);
+  for (const char* ext : {"ply", "obj", "stl", "vtk"})
+    for (bool binary : {true, false})
+      write_mesh(dir / (std::string(binary ? "b." : "a.") + ext), m, binary);
+  std::ofstream(dir / "check.py") << R"(import sys, vtk
+readers = {'ply': vtk.vtkPLYReader, 'obj': vtk.vtkOBJReader, 'stl': vtk.vtkSTLReader, 'vtk': vtk.vtkPolyDataReader}
+for f in sys.argv[1:]:
+    r = readers[f.rsplit('.', 1)[1]]()
+    r.SetFileName(f)
+    r.Update()
+    pd = r.GetOutput()
+    tri = vtk.vtkTriangleFilter()
+    tri.SetInputData(pd)
+    mp = vtk.vtkMassProperties()
+    mp.SetInputConnection(tri.GetOutputPort())
+    mp.Update()
+    print(f.rsplit('/', 1)[1], pd.GetNumberOfPolys(), '%.6f' % mp.GetVolume())
+)";
+  std::string args;
+  for (const char* n : {"a.ply", "b.ply", "a.obj", "b.obj", "a.stl", "b.stl", "a.vtk", "b.vtk"})
+    args += " " + test::shell_quote((dir / n).string());
+  const auto r = test::run_command("/usr/bin/python3 " +
+                                   test::shell_quote((dir / "check.py").string()) + args);
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  std::istringstream lines(r.output);
+  std::string name;
+  std::size_t polys = 0;
+  double v = 0;
+  int seen = 0;
+  while (lines >> name >> polys >> v) {
+    INFO(name);
+    CHECK(polys == m.triangles.size());
+    CHECK(v == Approx(vol).epsilon(1e-4));
+    ++seen;
+  }
+  CHECK(seen == 8);
 }
