@@ -168,14 +168,14 @@ ContourStack manual_contour_stack(const std::vector<ManualContourSpec>& specs, c
     if (px.size() < 3)
       throw std::invalid_argument(src + s.where + ": expected at least 3 distinct points, found " +
                                   std::to_string(px.size()));
-    const double area_px = std::abs(signed_area(px));
-    if (area_px < 1e-6)
-      throw std::invalid_argument(
-          src + s.where + ": the points enclose no area (collinear), expected a closed contour");
     if (self_intersects(px))
       throw std::invalid_argument(
           src + s.where + " on slice " + std::to_string(slice) +
           ": the contour intersects itself; expected a simple closed contour");
+    const double area_px = std::abs(signed_area(px));
+    if (area_px < 1e-6)
+      throw std::invalid_argument(
+          src + s.where + ": the points enclose no area (collinear), expected a closed contour");
     auto it = slices.find(slice);
     if (it == slices.end()) it = slices.emplace(slice, empty_contour_slice(g, slice)).first;
     for (const auto& c : it->second.contours)

@@ -1,0 +1,349 @@
+// bench/snakes/snakes_bench.cpp — figures of the B-spline snakes beside scikit-image's
+// active_contour (Debian /usr/bin/python3, python3-skimage) from the same starts:
+//   1. unenhanced phantom: the full propagation from a half-radius circle on the middle slice at
+//      phase 0 (ours), and every scored slice/phase from its own half-radius circle (ours and
+//      the peer, single-slice snakes);
+//   2. RVSC p09: 0020 from the expert contour shrunk by 20 %; 0022 (ED) the same, then 0023 (ES)
+//      from the ED result shrunk by init_shrink;
+//   3. speed: ms per snake per slice, and 12 slices x 20 phases x 2 snakes (LV endo + epi).
+// Usage: bench_snakes [--peer-threads N]; reads ../shared/data when present.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/phantom/phantom_image.hpp"
+#include "nodes/segmentation/snake_propagation.hpp"
+#include "snake_phantom.hpp"
+#include "snake_rvsc.hpp"
+#include "snake_synthetic.hpp"
+
+using namespace cathflow;
+using namespace cathflow::snake;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+double secs(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+struct Job {
+  std::string id;
+  ImageF image;
+  std::vector<Point2> start;
+  std::string from;
+  double shrink = 1;
+};
+
+void write_raw(const fs::path& p, const ImageF& im) {
+  std::ofstream o(p, std::ios::binary);
+  o.write(reinterpret_cast<const char*>(im.pixels.data()),
+          static_cast<std::streamsize>(im.pixels.size() * sizeof(float)));
+}
+
+std::vector<Point2> polygon_of(const nlohmann::json& j) {
+  std::vector<Point2> p;
+  for (const auto& q : j) p.push_back({q[0].get<double>(), q[1].get<double>()});
+  return p;
+}
+}  // namespace
+
+int main() {
+  const fs::path tmp =
+      fs::temp_directory_path() / ("cathflow_bench_snakes_" + std::to_string(::getpid()));
+  fs::create_directories(tmp);
+  std::vector<Job> jobs;
+  std::printf(
+      "bench/snakes (the machine is shared with other engineers compiling: times are upper "
+      "bounds)\n");
+
+  // ---- 1. phantom
+  phantom::PhantomOptions po;
+  po.contrast = "unenhanced";
+  const phantom::HeartModel model(po);
+  auto t0 = Clock::now();
+  std::vector<std::shared_ptr<const Volume>> vols;
+  for (int p = 0; p < model.phase_count(); ++p)
+    vols.push_back(std::make_shared<Volume>(phantom::render_phase(model, p)));
+  std::printf("phantom rendered in %.1f s (%d phases, %d slices, %dx%d)\n", secs(t0),
+              model.phase_count(), po.slices, po.matrix, po.matrix);
+  const VolumeGeometry g = model.geometry();
+  const int nz = g.size[2], k0 = nz / 2;
+  const auto truth0 = test::lv_truth_polygon(model, 0, k0);
+  auto stack_with = [&](const std::vector<std::pair<std::string, std::vector<Point2>>>& cs) {
+    auto init = std::make_shared<ContourStack>();
+    ContourSlice sl = empty_contour_slice(g, k0);
+    for (const auto& [label, poly] : cs) {
+      Contour c;
+      c.label = label;
+      for (const auto& q : poly) c.samples.push_back(pixel_to_patient(g, k0, q));
+      sl.contours.push_back(c);
+    }
+    init->slices.push_back(sl);
+    return init;
+  };
+  t0 = Clock::now();
+  const auto prop =
+      propagate_snakes(vols, {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}})},
+                       SnakeParams{}, PropagationParams{});
+  const double t_prop = secs(t0);
+  // Scored slices (8 mm slab inside the blood pool) as in snake_phantom_test.
+  struct Score {
+    double worst = 1, sum = 0, worst_mcd = 0, sum_mcd = 0;
+    int n = 0, missed = 0;
+  };
+  auto score = [](Score& s, double d, double m) {
+    s.worst = std::min(s.worst, d);
+    s.sum += d;
+    s.worst_mcd = std::max(s.worst_mcd, m);
+    s.sum_mcd += m;
+    ++s.n;
+  };
+  Score ours_prop, ours_single, peer_single;
+  std::vector<std::tuple<int, int, std::vector<Point2>>> scored;  // phase, slice, truth
+  for (int p = 0; p < model.phase_count(); ++p) {
+    const auto& s = model.shape(p);
+    for (int k = 0; k < nz; ++k) {
+      const auto truth = test::lv_truth_polygon(model, p, k);
+      const double zh =
+          model.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
+      if (!truth || zh + 0.5 * g.spacing[2] > s.base_z ||
+          zh - 0.5 * g.spacing[2] < s.lv_blood.centre.z - s.lv_blood.semi_axes.z)
+        continue;
+      scored.emplace_back(p, k, *truth);
+      const Contour* found = nullptr;
+      for (const auto& sl : prop.stacks[p].slices)
+        if (sl.slice_index == k)
+          for (const auto& c : sl.contours)
+            if (!c.flagged) found = &c;
+      if (!found) {
+        ++ours_prop.missed;
+        continue;
+      }
+      std::vector<Point2> px;
+      for (const auto& q : found->samples) px.push_back(patient_to_pixel(g, k, q, "sample"));
+      score(ours_prop,
+            test::dice(
+                px,
+                [&](double x, double y) {
+                  return inside_polygon(*truth, {x, y});
+                },
+                g.size[0], g.size[1]),
+            test::mean_contour_distance(px, *truth));
+    }
+  }
+  // Single-slice snakes from each scored slice's own half-radius circle (ours now, peer later).
+  double t_single = 0;
+  int n_single = 0;
+  for (const auto& [p, k, truth] : scored) {
+    const auto start = test::half_radius_circle(truth, 64);
+    SliceSnake s;
+    s.label = "lv_endo";
+    s.polarity = Polarity::Bright;
+    s.control_points = ClosedBSpline::fit(start, SnakeParams{}.control_points).control_points();
+    t0 = Clock::now();
+    const auto r = run_slice(*vols[p], k, {s}, SnakeParams{});
+    t_single += secs(t0);
+    ++n_single;
+    score(ours_single,
+          test::dice(
+              r[0].samples,
+              [&](double x, double y) {
+                return inside_polygon(truth, {x, y});
+              },
+              g.size[0], g.size[1]),
+          test::mean_contour_distance(r[0].samples, truth));
+    if ((p % 4) == 0) {  // the peer is slow: every 4th phase
+      Job j;
+      j.id = "ph_" + std::to_string(p) + "_" + std::to_string(k);
+      j.image = slice_image(*vols[p], k);
+      j.start = start;
+      jobs.push_back(std::move(j));
+    }
+  }
+  // Speed: LV endo + epi over 12 slices x 20 phases.
+  const auto& s0 = model.shape(0);
+  (void)s0;
+  std::vector<Point2> epi_start;
+  {
+    // The epicardium: the truth endocardium grown outward by 70 % of the wall (a start near it).
+    const Point2 c = centroid(*truth0);
+    const double r_endo = std::sqrt(std::abs(signed_area(*truth0)) / M_PI);
+    const double wall_px =
+        (model.shape(0).lv_outer.semi_axes.x - model.shape(0).lv_blood.semi_axes.x) / g.spacing[0];
+    epi_start = scale_about_centroid(*truth0, (r_endo + 0.7 * wall_px) / r_endo);
+    (void)c;
+  }
+  t0 = Clock::now();
+  const auto prop2 = propagate_snakes(
+      vols, {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}, {"lv_epi", epi_start}})},
+      SnakeParams{}, PropagationParams{});
+  const double t_prop2 = secs(t0);
+  int snakes2 = 0;
+  for (const auto& e : prop2.diagnostics["entries"]) (void)e, ++snakes2;
+
+  // ---- 2. RVSC
+  const char* env = std::getenv("CATHFLOW_SHARED_DATA");
+  const fs::path data =
+      env ? fs::path(env) : fs::path(CATHFLOW_SOURCE_DIR) / ".." / "shared" / "data";
+  const fs::path rv = data / "dicom" / "rvsc-p09";
+  const bool have_rv = fs::exists(rv / "P09dicom" / "P09-0020.dcm");
+  struct Rv {
+    std::string name;
+    double start = 0, ours = 0;
+    double peer = -1;
+  };
+  std::vector<Rv> rvs;
+  std::map<std::string, std::vector<Point2>> experts;
+  std::map<std::string, test::RvscImage> rvim;
+  double t_rv = 0;
+  int n_rv = 0;
+  if (have_rv) {
+    for (const char* id : {"0020", "0022", "0023"}) {
+      rvim[id] = test::read_rvsc_dicom(rv / "P09dicom" / (std::string("P09-") + id + ".dcm"));
+      experts[id] = test::read_rvsc_contour(rv / "P09contours-manual" /
+                                            (std::string("P09-") + id + "-icontour-manual.txt"));
+    }
+    auto dice_rv = [&](const std::string& id, const std::vector<Point2>& p) {
+      const auto& ex = experts[id];
+      return test::dice(
+          p,
+          [&](double x, double y) {
+            return inside_polygon(ex, {x, y});
+          },
+          rvim[id].image.width, rvim[id].image.height);
+    };
+    for (const char* id : {"0020", "0022"}) {
+      const auto start = scale_about_centroid(experts[id], 0.8);
+      t0 = Clock::now();
+      const auto r = test::rvsc_snake(rvim[id], start);
+      t_rv += secs(t0), ++n_rv;
+      rvs.push_back({id, dice_rv(id, start), dice_rv(id, r.samples)});
+      Job j;
+      j.id = std::string("rv_") + id;
+      j.image = rvim[id].image;
+      j.start = start;
+      jobs.push_back(j);
+      if (std::string(id) == "0022") {
+        const double sh = PropagationParams{}.init_shrink;
+        const auto start3 = scale_about_centroid(r.samples, sh);
+        t0 = Clock::now();
+        const auto r3 = test::rvsc_snake(rvim["0023"], start3);
+        t_rv += secs(t0), ++n_rv;
+        rvs.push_back({"0022->0023", dice_rv("0023", r.samples), dice_rv("0023", r3.samples)});
+        Job j3;
+        j3.id = "rv_0023";
+        j3.image = rvim["0023"].image;
+        j3.from = "rv_0022";
+        j3.shrink = sh;
+        jobs.push_back(j3);
+      }
+    }
+  }
+
+  // ---- peer
+  nlohmann::json jj = nlohmann::json::array();
+  for (const auto& j : jobs) {
+    const fs::path f = tmp / (j.id + ".f32");
+    write_raw(f, j.image);
+    nlohmann::json o{
+        {"id", j.id}, {"image", f.string()}, {"width", j.image.width}, {"height", j.image.height}};
+    if (!j.from.empty())
+      o["from"] = j.from, o["shrink"] = j.shrink;
+    else {
+      nlohmann::json pts = nlohmann::json::array();
+      for (const auto& q : j.start) pts.push_back({q.x, q.y});
+      o["start"] = pts;
+    }
+    jj.push_back(o);
+  }
+  std::ofstream(tmp / "jobs.json") << jj.dump();
+  const std::string script = std::string(CATHFLOW_SOURCE_DIR) + "/bench/snakes/skimage_peer.py";
+  const std::string cmd = "/usr/bin/python3 " + script + " " + (tmp / "jobs.json").string() + " " +
+                          (tmp / "peer.json").string();
+  t0 = Clock::now();
+  const int rc = std::system(cmd.c_str());
+  nlohmann::json peer;
+  double t_peer = 0;
+  int n_peer = 0;
+  if (rc == 0) {
+    peer = nlohmann::json::parse(std::ifstream(tmp / "peer.json"));
+    for (const auto& [p, k, truth] : scored) {
+      const std::string id = "ph_" + std::to_string(p) + "_" + std::to_string(k);
+      if (!peer.contains(id)) continue;
+      const auto c = polygon_of(peer[id]["contour"]);
+      score(peer_single,
+            test::dice(
+                c,
+                [&](double x, double y) {
+                  return inside_polygon(truth, {x, y});
+                },
+                g.size[0], g.size[1]),
+            test::mean_contour_distance(c, truth));
+      t_peer += peer[id]["seconds"].get<double>(), ++n_peer;
+    }
+    for (auto& r : rvs) {
+      const std::string id = r.name == "0022->0023" ? "rv_0023" : "rv_" + r.name;
+      const std::string img = r.name == "0022->0023" ? "0023" : r.name;
+      if (!peer.contains(id)) continue;
+      const auto c = polygon_of(peer[id]["contour"]);
+      r.peer = test::dice(
+          c,
+          [&](double x, double y) {
+            return inside_polygon(experts[img], {x, y});
+          },
+          rvim[img].image.width, rvim[img].image.height);
+      t_peer += peer[id]["seconds"].get<double>(), ++n_peer;
+    }
+  } else {
+    std::printf("peer failed (exit %d): %s\n", rc, cmd.c_str());
+  }
+  fs::remove_all(tmp);
+
+  // ---- report
+  std::printf(
+      "\n== unenhanced phantom, LV endocardium, %zu scored slice-phases (8 mm slab inside the "
+      "blood pool)\n",
+      scored.size());
+  std::printf("%-44s %8s %8s %10s %10s %6s\n", "", "Dice min", "mean", "MCD max px", "mean px",
+              "n");
+  std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d (missed %d)\n",
+              "ours: propagation from 1 start (goal >=0.95, <=1 px)", ours_prop.worst,
+              ours_prop.n ? ours_prop.sum / ours_prop.n : 0, ours_prop.worst_mcd,
+              ours_prop.n ? ours_prop.sum_mcd / ours_prop.n : 0, ours_prop.n, ours_prop.missed);
+  std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d\n",
+              "ours: each slice from its half-radius circle", ours_single.worst,
+              ours_single.sum / std::max(1, ours_single.n), ours_single.worst_mcd,
+              ours_single.sum_mcd / std::max(1, ours_single.n), ours_single.n);
+  if (peer_single.n)
+    std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d (every 4th phase)\n",
+                "skimage active_contour, same starts", peer_single.worst,
+                peer_single.sum / peer_single.n, peer_single.worst_mcd,
+                peer_single.sum_mcd / peer_single.n, peer_single.n);
+  if (have_rv) {
+    std::printf("\n== RVSC p09 RV endocardium, Dice vs expert\n%-14s %8s %8s %10s\n", "", "start",
+                "ours", "skimage");
+    for (const auto& r : rvs)
+      std::printf("%-14s %8.3f %8.3f %10.3f\n", r.name.c_str(), r.start, r.ours, r.peer);
+    std::printf("(goals: 0020 >= 0.85, 0022->0023 >= 0.80)\n");
+  } else {
+    std::printf("\n(RVSC data absent at %s: skipped)\n", rv.string().c_str());
+  }
+  const double ms_ours = 1000 * (t_single + t_rv) / std::max(1, n_single + n_rv);
+  const double ms_peer = n_peer ? 1000 * t_peer / n_peer : 0;
+  std::printf("\n== speed\n");
+  std::printf(
+      "ours: %.2f ms per snake per slice (single slices, incl. image preparation; goal <= 20 ms)\n",
+      ms_ours);
+  if (n_peer)
+    std::printf("skimage active_contour: %.1f ms per snake per slice (ratio peer/ours %.1fx)\n",
+                ms_peer, ms_peer / ms_ours);
+  std::printf(
+      "ours: propagation, 1 snake: %.2f s; LV endo + epi (%d slice-phase-snakes): %.2f s (goal 12 "
+      "x 20 x 2 <= 10 s), flagged %d\n",
+      t_prop, snakes2, t_prop2, prop2.flagged);
+  return 0;
+}
