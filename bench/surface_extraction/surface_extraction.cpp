@@ -69,7 +69,8 @@ void add_row(const std::string& c, const std::string& m, const Mesh& mesh,
 }
 
 LabelVolume lv_mask(const phantom::HeartModel& model, int phase, const Volume& v) {
-  const LabelVolume t = segmentation::threshold_above(v, segmentation::otsu_level(v));
+  // The saved graphs' fixed level: about midway between blood (1000) and tissue (140-230).
+  const LabelVolume t = segmentation::threshold_above(v, 560.0);
   const auto cc = segmentation::connected_components(t, segmentation::Connectivity::Six);
   std::array<int, 3> ijk{};
   if (!segmentation::patient_to_voxel(t.geom, model.to_patient(model.shape(phase).lv_blood.centre),
@@ -186,6 +187,22 @@ int main(int argc, char** argv) {
     add_row(c.name, "Delaunay (grey, sigma " + std::to_string(c.sigma).substr(0, 3) + " mm)", dl,
             model, phase, dl_ms);
     add_row(c.name, "MC + GH decimation", dec, model, phase, mc_ms + dec_ms);
+    {
+      meshing::DelaunayOptions coarse = dopt;
+      coarse.facet_size_mm = 10;
+      coarse.facet_distance_mm = 0.4;
+      t0 = cpu_s();
+      const Mesh dc = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, coarse);
+      add_row(c.name, "Delaunay (coarser: size 10, distance 0.4 mm)", dc, model, phase,
+              (cpu_s() - t0) * 1e3);
+      meshing::FieldOptions fo2;
+      fo2.sigma_mm = c.sigma / 2;
+      const meshing::SurfaceField s2 = meshing::make_surface_field(mask, fo2, &v, level);
+      t0 = cpu_s();
+      const Mesh d2 = meshing::delaunay_surface(s2.values, s2.geom, s2.iso, dopt);
+      add_row(c.name, "Delaunay (sigma " + std::to_string(c.sigma / 2).substr(0, 4) + " mm)", d2,
+              model, phase, (cpu_s() - t0) * 1e3);
+    }
     if (vtk) {
       const VtkResult vr = run_vtk(grey, dl.triangles.size(), tmp);
       if (vr.ok) {
@@ -226,6 +243,7 @@ int main(int argc, char** argv) {
           }
       meshing::FieldOptions nf;
       nf.sigma_mm = c.sigma;
+      nf.preserve_volume = false;  // the speckle's voxels would count towards the LV's volume
       const meshing::SurfaceField f = meshing::make_surface_field(noisy, nf);
       t0 = cpu_s();
       const Mesh dn = meshing::delaunay_surface(f.values, f.geom, f.iso, dopt);
@@ -261,6 +279,10 @@ int main(int argc, char** argv) {
       const double w = wall_s();
       const RunResult rr = run_graph(loaded.graph, ro);
       (threads == 1 ? g1 : g2) = wall_s() - w;
+      for (const char* id : {"phantom", "threshold", "surface", "metrics"})
+        if (const NodeReport* nr = rr.node(id))
+          std::printf("graph at %d thread(s): node %-9s total %.0f ms over %llu calls\n", threads,
+                      id, nr->time_ms_total, static_cast<unsigned long long>(nr->calls));
       if (rr.status != RunStatus::Ok)
         std::printf("graph run failed at %d threads: %s\n", threads, rr.message.c_str());
     }
@@ -276,11 +298,13 @@ int main(int argc, char** argv) {
   std::printf(
       "| case | method | triangles | tri %% of MC | mean err mm | max err mm | min angle deg "
       "| volume err %% | components | CPU ms |\n|---|---|---|---|---|---|---|---|---|---|\n");
-  std::size_t mc_ref = 0;
   for (const Row& r : rows) {
-    if (r.method == "MC (grey field)" ||
-        (r.case_name == "noisy binary" && r.method == "MC (binary mask)"))
-      mc_ref = r.triangles;
+    // Triangle share against marching cubes of the same case (grey field; binary when noisy).
+    std::size_t mc_ref = 0;
+    for (const Row& q : rows)
+      if (q.case_name == r.case_name &&
+          q.method == (r.case_name == "noisy binary" ? "MC (binary mask)" : "MC (grey field)"))
+        mc_ref = q.triangles;
     std::printf("| %s | %s | %zu | %.1f | %.3f | %.3f | %.1f | %+.2f | %zu | %.0f |\n",
                 r.case_name.c_str(), r.method.c_str(), r.triangles,
                 mc_ref ? 100.0 * r.triangles / mc_ref : 100.0, r.mean, r.max, r.min_angle,
