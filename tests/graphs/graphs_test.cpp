@@ -58,7 +58,7 @@ TEST_CASE("the main job's default graph runs and writes its sums") {
   const std::string csv = read_text(out / "sums.csv");
   long long sum = 0;
   int rows = 0;
-  std::regex row(R"(,Int,add,"(-?\d+)")");
+  std::regex row(R"re(,Int,add,"(-?\d+)")re");
   for (std::sregex_iterator it(csv.begin(), csv.end(), row), end; it != end; ++it) {
     sum += std::stoll((*it)[1]);
     ++rows;
