@@ -169,9 +169,10 @@ TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with 
           sink["messages_in"].get<std::uint64_t>());
 
   // SIGINT: clean stop, report written with status "stopped".
-  auto sig = run_command(
-      "timeout --preserve-status -s INT 1 " + shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
-      shell_quote(graph.string()) + " --live --report " + shell_quote((dir / "s.json").string()));
+  auto sig = run_command("timeout --preserve-status -s INT 1 " +
+                         shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
+                         shell_quote(graph.string()) + " --live --report " +
+                         shell_quote((dir / "s.json").string()));
   INFO(sig.output);
   REQUIRE(sig.exit_code == 0);
   rep = json::parse(read_text(dir / "s.json"));
