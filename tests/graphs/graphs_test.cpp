@@ -1,6 +1,6 @@
 // Every saved pipeline in graphs/ is valid, listed in graphs/README.md, and run by a test.
 // (The tests that run each graph and check its outputs live with the nodes they exercise; this
-// one runs the main job's default graph.)
+// one runs the small core demo.)
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <regex>
@@ -48,9 +48,9 @@ TEST_CASE("every graph is run by some test") {
   }
 }
 
-TEST_CASE("the main job's default graph runs and writes its sums") {
-  auto out = temp_dir("graph_main_job");
-  auto r = cathflow_cli("run " + shell_quote((source_dir() / "graphs/main_job.json").string()) +
+TEST_CASE("graphs/diamond_demo.json runs and writes its sums") {
+  auto out = temp_dir("graph_diamond_demo");
+  auto r = cathflow_cli("run " + shell_quote((source_dir() / "graphs/diamond_demo.json").string()) +
                         " --out " + shell_quote(out.string()) + " --report " +
                         shell_quote((out / "report.json").string()));
   INFO(r.output);
