@@ -7,10 +7,10 @@
 
 #include "core/types/image.hpp"
 #include "core/types/signals.hpp"
-#include "harness.hpp"
 #include "nodes/devices/ecg_record.hpp"
 #include "nodes/devices/ecgsyn.hpp"
 #include "nodes/devices/qrs_detector.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;

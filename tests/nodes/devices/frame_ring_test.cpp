@@ -18,7 +18,7 @@
 #include <thread>
 
 #include "core/types/image.hpp"
-#include "harness.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;

@@ -3,7 +3,7 @@
 #include <fstream>
 
 #include "core/types/geometry.hpp"
-#include "harness.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;

@@ -3,11 +3,11 @@
 // accuracy, determinism for a seed, anisotropic slices, and the node's errors.
 #include <catch2/catch.hpp>
 
-#include "node_harness.hpp"
 #include "nodes/meshing/cgal_ops.hpp"
 #include "nodes/meshing/marching_cubes.hpp"
 #include "nodes/meshing/mesh_analysis.hpp"
 #include "shapes_support.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -99,7 +99,7 @@ TEST_CASE("meshing.DelaunaySurface node: image input matched, phase stamped, err
   l->cine.phase_index = 5;
   l->cine.phase_count = 20;
   l->cine.trigger_time_ms = 200;
-  auto rig = test::make_rig("meshing.DelaunaySurface", {{"sigma", 1.0}});
+  auto rig = test::make_node("meshing.DelaunaySurface", {{"sigma", 1.0}});
   rig.ctx->set<LabelVolume>("labels", l, 5);
   rig.ctx->set<Volume>("image", img, 5);
   rig.fire();

@@ -7,9 +7,9 @@
 #include <random>
 #include <set>
 
-#include "node_harness.hpp"
 #include "nodes/meshing/mesh_analysis.hpp"
 #include "shapes_support.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -140,7 +140,7 @@ TEST_CASE("marching cubes: grey-level image field is sub-voxel accurate at 8 mm 
 
 TEST_CASE("meshing.MarchingCubes node: mesh carries the phase; empty labels are an error",
           "[meshing][mc][node]") {
-  auto rig = test::make_rig("meshing.MarchingCubes");
+  auto rig = test::make_node("meshing.MarchingCubes");
   test::EllipsoidCase e;
   e.size = {40, 40, 40};
   e.centre = {20, 20, 20};
@@ -162,7 +162,7 @@ TEST_CASE("meshing.MarchingCubes node: mesh carries the phase; empty labels are 
   rig.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(empty));
   REQUIRE_THROWS_WITH(rig.fire(),
                       Catch::Contains("phase 3 of 20") && Catch::Contains("no foreground voxel"));
-  auto img = test::make_rig("meshing.MarchingCubes", {{"field", "image"}});
+  auto img = test::make_node("meshing.MarchingCubes", {{"field", "image"}});
   img.ctx->set<LabelVolume>("labels", l);
   REQUIRE_THROWS_WITH(img.fire(), Catch::Contains("input 'image' is not connected"));
 }

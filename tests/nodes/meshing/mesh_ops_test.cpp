@@ -4,11 +4,11 @@
 #include <fstream>
 
 #include "core/phantom/phantom_model.hpp"
-#include "node_harness.hpp"
 #include "nodes/meshing/cgal_ops.hpp"
 #include "nodes/meshing/marching_cubes.hpp"
 #include "nodes/meshing/mesh_analysis.hpp"
 #include "shapes_support.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -83,7 +83,7 @@ TEST_CASE("decimate: Garland-Heckbert to a count keeps the mesh closed and close
   broken.triangles.push_back(broken.triangles.front());  // an edge used three times
   REQUIRE_THROWS_WITH(decimate(broken, 100), Catch::Contains("manifold"));
 
-  auto rig = test::make_rig("meshing.Decimate", {{"target", "ratio"}, {"ratio", 0.2}});
+  auto rig = test::make_node("meshing.Decimate", {{"target", "ratio"}, {"ratio", 0.2}});
   rig.ctx->set<Mesh>("mesh", std::make_shared<const Mesh>(mc));
   rig.fire();
   const auto out = rig.ctx->out<Mesh>("mesh");
@@ -142,7 +142,7 @@ TEST_CASE("meshing.MeshMetrics: truth.json distances and volumes, report in --ou
   mesh->phase_index = 2;
   mesh->phase_count = 4;
 
-  auto rig = test::make_rig("meshing.MeshMetrics", {{"truth_from_out", true}});
+  auto rig = test::make_node("meshing.MeshMetrics", {{"truth_from_out", true}});
   rig.ctx->out_dir_ = dir;
   rig.ctx->set<Mesh>("mesh", std::shared_ptr<const Mesh>(mesh));
   rig.fire();
@@ -163,12 +163,12 @@ TEST_CASE("meshing.MeshMetrics: truth.json distances and volumes, report in --ou
   CHECK(rep["phases"].size() == 1);
   CHECK(rep["summary"]["truth_ef_percent"].get<double>() > 40);
 
-  auto missing = test::make_rig("meshing.MeshMetrics", {{"truth_from_out", true}});
+  auto missing = test::make_node("meshing.MeshMetrics", {{"truth_from_out", true}});
   missing.ctx->out_dir_ = test::temp_dir("mesh_metrics_no_truth");
   missing.ctx->set<Mesh>("mesh", std::shared_ptr<const Mesh>(mesh));
   REQUIRE_THROWS_WITH(missing.fire(),
                       Catch::Contains("truth.json") && Catch::Contains("cannot be opened"));
-  auto strict = test::make_rig("meshing.MeshMetrics", {{"require_closed", true}});
+  auto strict = test::make_node("meshing.MeshMetrics", {{"require_closed", true}});
   Mesh open = *mesh;
   open.triangles.pop_back();
   strict.ctx->set<Mesh>("mesh", std::make_shared<const Mesh>(open));
@@ -177,7 +177,7 @@ TEST_CASE("meshing.MeshMetrics: truth.json distances and volumes, report in --ou
 }
 
 TEST_CASE("meshing.CollectSeries orders phases and checks the set", "[meshing][series]") {
-  auto rig = test::make_rig("meshing.CollectSeries");
+  auto rig = test::make_node("meshing.CollectSeries");
   std::vector<Message> set;
   for (int p : {2, 0, 1}) {
     auto m = std::make_shared<Mesh>();

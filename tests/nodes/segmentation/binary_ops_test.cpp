@@ -9,7 +9,7 @@
 
 #include "core/phantom/phantom_image.hpp"
 #include "core/phantom/phantom_model.hpp"
-#include "nodes/meshing/node_harness.hpp"
+#include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -60,7 +60,7 @@ TEST_CASE("segmentation.Threshold node: methods, and errors naming phase and lev
   v->cine.phase_index = 7;
   v->cine.phase_count = 20;
   for (const char* method : {"otsu", "fraction", "fixed"}) {
-    auto rig = test::make_rig(
+    auto rig = test::make_node(
         "segmentation.Threshold",
         {{"method", method}, {"level", std::string(method) == "fixed" ? 500.0 : 0.5}});
     rig.ctx->set<Volume>("volume", std::shared_ptr<const Volume>(v));
@@ -72,11 +72,11 @@ TEST_CASE("segmentation.Threshold node: methods, and errors naming phase and lev
     CHECK(count_foreground(*out[0]) < out[0]->labels.size());
     CHECK_THAT(rig.ctx->infos.at(0), Catch::Contains("phase 7 of 20"));
   }
-  auto high = test::make_rig("segmentation.Threshold", {{"method", "fixed"}, {"level", 5000.0}});
+  auto high = test::make_node("segmentation.Threshold", {{"method", "fixed"}, {"level", 5000.0}});
   high.ctx->set<Volume>("volume", std::shared_ptr<const Volume>(v));
   REQUIRE_THROWS_WITH(high.fire(), Catch::Contains("phase 7 of 20") && Catch::Contains("5000") &&
                                        Catch::Contains("no foreground"));
-  auto low = test::make_rig("segmentation.Threshold", {{"method", "fixed"}, {"level", 10.0}});
+  auto low = test::make_node("segmentation.Threshold", {{"method", "fixed"}, {"level", 10.0}});
   low.ctx->set<Volume>("volume", std::shared_ptr<const Volume>(v));
   REQUIRE_THROWS_WITH(
       low.fire(), Catch::Contains("phase 7 of 20") && Catch::Contains("every voxel foreground"));
@@ -127,32 +127,32 @@ TEST_CASE("connected components: sizes, order, 6 vs 26 connectivity, seeds in mm
   auto in = std::make_shared<LabelVolume>(l);
   in->cine.phase_index = 1;
   in->cine.phase_count = 2;
-  auto largest = test::make_rig("segmentation.Components");
+  auto largest = test::make_node("segmentation.Components");
   largest.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
   largest.fire();
   CHECK(count_foreground(*largest.ctx->out<LabelVolume>("labels").at(0)) == 5);
   CHECK_THAT(largest.ctx->infos.at(0), Catch::Contains("3 components"));
   // Seed at voxel (7, 7, 7): patient (-10 + 14, 5 + 14, 14).
   auto seeded =
-      test::make_rig("segmentation.Components",
-                     {{"select", "seed"}, {"seed", {4.0, 19.0, 14.0}}, {"connectivity", "26"}});
+      test::make_node("segmentation.Components",
+                      {{"select", "seed"}, {"seed", {4.0, 19.0, 14.0}}, {"connectivity", "26"}});
   seeded.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
   seeded.fire();
   const auto kept = seeded.ctx->out<LabelVolume>("labels").at(0);
   CHECK(count_foreground(*kept) == 2);
   CHECK(kept->at(8, 8, 8) == 1);
   auto miss =
-      test::make_rig("segmentation.Components", {{"select", "seed"}, {"seed", {0.0, 5.0, 0.0}}});
+      test::make_node("segmentation.Components", {{"select", "seed"}, {"seed", {0.0, 5.0, 0.0}}});
   miss.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
   REQUIRE_THROWS_WITH(miss.fire(),
                       Catch::Contains("phase 1 of 2") && Catch::Contains("background"));
   auto outside =
-      test::make_rig("segmentation.Components", {{"select", "seed"}, {"seed", {-50.0, 0.0, 0.0}}});
+      test::make_node("segmentation.Components", {{"select", "seed"}, {"seed", {-50.0, 0.0, 0.0}}});
   outside.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
   REQUIRE_THROWS_WITH(outside.fire(), Catch::Contains("outside the volume"));
   auto empty = std::make_shared<LabelVolume>(*in);
   std::fill(empty->labels.begin(), empty->labels.end(), 0);
-  auto none = test::make_rig("segmentation.Components");
+  auto none = test::make_node("segmentation.Components");
   none.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(empty));
   REQUIRE_THROWS_WITH(none.fire(), Catch::Contains("no foreground voxel"));
 }
