@@ -1,5 +1,9 @@
 # apps/grabber_sim: cathflow-grabber-sim, a stand-in for a frame-grabber driver that plays frames
 # into the shared-memory frame ring (nodes/devices/frame_ring.hpp) at a given rate.
+if(NOT TARGET cathflow::nodes_devices)
+  message(STATUS "cathflow-grabber-sim: skipped (nodes/devices is not in CATHFLOW_NODE_FOLDERS)")
+  return()
+endif()
 find_package(OpenCV REQUIRED core imgproc imgcodecs videoio)
 find_package(CLI11 REQUIRED)
 add_executable(cathflow-grabber-sim main.cpp)

@@ -87,6 +87,7 @@ json RunResult::to_json() const {
         {"messages_out", n.messages_out},
         {"time_ms_total", n.time_ms_total},
         {"time_ms_max", n.time_ms_max},
+        {"errors", n.errors},
         {"rate_hz", n.rate_hz},
         {"latency_ms",
          json{{"p50", n.latency_ms_p50}, {"p99", n.latency_ms_p99}, {"max", n.latency_ms_max}}}};
@@ -290,6 +291,10 @@ struct NodeRt {
   std::string message;
   bool warned = false;
   bool failed = false;
+  // on_error = skip: errors are counted and shown, the message is dropped, the run goes on.
+  bool skip_errors = false;
+  std::atomic<std::uint64_t> errors{0};
+  std::atomic<std::uint64_t> consecutive_errors{0};
 };
 
 // [SECTION] Impl --------------------------------------------------------------------------------
@@ -349,6 +354,34 @@ struct Executor::Impl {
     if (flow_graph) flow_graph->cancel();
   }
 
+  // A node's process()/generate() threw. Returns true when the run goes on (on_error = skip).
+  // A source that throws kMaxConsecutiveErrors times in a row fails even in skip mode, so a dead
+  // device cannot spin a thread forever.
+  static constexpr std::uint64_t kMaxConsecutiveErrors = 1000;
+  bool on_error(NodeRt& n, const std::string& what, const Message* trigger) {
+    if (n.skip_errors) {
+      const std::uint64_t total = ++n.errors;
+      const std::uint64_t run = ++n.consecutive_errors;
+      if (!n.decl->is_source || run < kMaxConsecutiveErrors) {
+        std::lock_guard lock(n.msg_mutex);
+        n.message =
+            std::to_string(total) + " error(s) skipped (on_error = skip); last" +
+            (trigger && !trigger->empty() ? " on message seq " + std::to_string(trigger->seq)
+                                          : std::string()) +
+            ": " + what;
+        n.warned = true;
+        n.state = static_cast<int>(NodeState::Warning);
+        return true;
+      }
+      fail(n, what + " (" + std::to_string(run) + " errors in a row; giving up)");
+      return false;
+    }
+    ++n.errors;
+    fail(n, what);
+    return false;
+  }
+
+  std::vector<NodeReport> reports() const;
   void deliver(NodeRt& t, std::size_t input, const Message& m);
   void try_fire_locked(NodeRt& t, std::vector<Firing>& out);
   void fire(NodeRt& n, const Firing& f);
@@ -453,6 +486,10 @@ class ContextImpl final : public Context {
   }
   std::int64_t now_ns() const override { return ex_.now(); }
   bool is_live() const override { return ex_.live; }
+  bool is_connected(std::size_t i) const override {
+    return i < n_.input_connected.size() && n_.input_connected[i] != 0;
+  }
+  json run_summary() const override;
   bool wait_for_ns(std::int64_t ns) override {
     if (ex_.simulated) return !stop_requested();
     const auto until = std::chrono::steady_clock::now() + std::chrono::nanoseconds(ns);
@@ -700,10 +737,11 @@ void Executor::Impl::fire(NodeRt& n, const Firing& f) {
   const std::uint64_t a = ticks();
   try {
     n.node->process(ctx);
+    if (n.skip_errors) n.consecutive_errors.store(0, std::memory_order_relaxed);
   } catch (const std::exception& e) {
-    fail(n, e.what());
+    on_error(n, e.what(), &ctx.trigger());
   } catch (...) {
-    fail(n, "unknown exception");
+    on_error(n, "unknown exception", &ctx.trigger());
   }
   const std::int64_t dt = ticks_to_ns(ticks() - a);
   auto sl = n.slot();
@@ -731,10 +769,11 @@ void Executor::Impl::source_step(NodeRt& n) {
       auto sl = n.slot();
       sl.add(sl.s.calls, 1);
       sl.time(dt);
+      if (n.skip_errors) n.consecutive_errors.store(0, std::memory_order_relaxed);
     } catch (const std::exception& e) {
-      fail(n, e.what());
+      more = on_error(n, e.what(), nullptr);
     } catch (...) {
-      fail(n, "unknown exception");
+      more = on_error(n, "unknown exception", nullptr);
     }
     if (more && !stopping.load(std::memory_order_relaxed)) schedule_source(n);
   }
@@ -808,10 +847,11 @@ void Executor::Impl::source_thread(NodeRt& n) {
       auto sl = n.slot();
       sl.add(sl.s.calls, 1);
       sl.time(dt);
+      if (n.skip_errors) n.consecutive_errors.store(0, std::memory_order_relaxed);
     } catch (const std::exception& e) {
-      fail(n, e.what());
+      more = on_error(n, e.what(), nullptr);
     } catch (...) {
-      fail(n, "unknown exception");
+      more = on_error(n, "unknown exception", nullptr);
     }
     if (!more) break;
   }
@@ -893,6 +933,8 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     n->decl = reg.find(inst.type);
     n->node = n->decl->factory();
     n->params = Params(*n->decl, inst.params, graph.base_dir());
+    n->skip_errors = n->decl->find_param(kOnErrorParam) != nullptr &&
+                     n->params.get_enum(kOnErrorParam) == "skip";
     const std::size_t n_in = n->decl->inputs.size();
     n->out_targets.resize(n->decl->outputs.size());
     n->input_connected.assign(n_in, 0);
@@ -1008,6 +1050,25 @@ Node* Executor::node(std::string_view id) const {
 }
 
 std::vector<NodeReport> Executor::reports() const {
+  return impl_->reports();
+}
+
+namespace {
+json ContextImpl::run_summary() const {
+  RunResult r;
+  r.status = RunStatus::Ok;
+  r.nodes = ex_.reports();
+  r.wall_ms = static_cast<double>(steady_ns() - ex_.t0) / 1e6;
+  json j = r.to_json();
+  json out = json::object();
+  out["wall_ms"] = j["wall_ms"];
+  out["nodes"] = j["nodes"];
+  return out;
+}
+}  // namespace
+
+std::vector<NodeReport> Executor::Impl::reports() const {
+  const Impl* impl_ = this;
   std::vector<NodeReport> r;
   for (auto& n : impl_->nodes) {
     NodeReport nr;
@@ -1026,6 +1087,7 @@ std::vector<NodeReport> Executor::reports() const {
       nr.time_ms_max = static_cast<double>(n->max_time()) / 1e6;
     }
     nr.progress = n->progress;
+    nr.errors = n->errors.load(std::memory_order_relaxed);
     {
       std::lock_guard lock(n->lat_mutex);
       if (!n->lat_ring.empty()) {

@@ -41,7 +41,8 @@ struct NodeReport {
   std::uint64_t messages_out = 0;
   double time_ms_total = 0;
   double time_ms_max = 0;
-  double progress = 0;  // 0..1 when the node reports it
+  double progress = 0;       // 0..1 when the node reports it
+  std::uint64_t errors = 0;  // exceptions thrown by the node (skipped ones with on_error = skip)
   // Live runs: output rate and latency from the source timestamp to this node's output.
   double rate_hz = 0;
   double latency_ms_p50 = 0, latency_ms_p99 = 0, latency_ms_max = 0;

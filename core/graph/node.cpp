@@ -134,6 +134,29 @@ NodeDecl&& NodeDecl::optional_input(std::string name, std::string port_type, std
   inputs.push_back(std::move(d));
   return std::move(*this);
 }
+NodeDecl&& NodeDecl::latest_input(std::string name, std::string port_type, std::string doc_text,
+                                  double max_age_s) && {
+  InputDecl d;
+  d.name = std::move(name);
+  d.type = std::move(port_type);
+  d.doc = std::move(doc_text);
+  d.policy = InputPolicy::Latest;
+  d.max_age_s = max_age_s;
+  inputs.push_back(std::move(d));
+  return std::move(*this);
+}
+NodeDecl&& NodeDecl::bounded_input(std::string name, std::string port_type, std::string doc_text,
+                                   std::size_t capacity, FullPolicy when_full) && {
+  InputDecl d;
+  d.name = std::move(name);
+  d.type = std::move(port_type);
+  d.doc = std::move(doc_text);
+  d.policy = InputPolicy::Queue;
+  d.capacity = capacity;
+  d.when_full = when_full;
+  inputs.push_back(std::move(d));
+  return std::move(*this);
+}
 NodeDecl&& NodeDecl::collect_input(std::string name, std::string port_type,
                                    std::string doc_text) && {
   InputDecl d;
@@ -258,6 +281,9 @@ std::span<const Message> Context::input_set(std::string_view name) const {
 bool Context::is_stale(std::string_view name) const {
   return is_stale(checked_input(*this, name));
 }
+bool Context::is_connected(std::string_view name) const {
+  return is_connected(checked_input(*this, name));
+}
 void Context::emit(std::string_view output, Message m) {
   emit(checked_output(*this, output), std::move(m));
 }
@@ -285,6 +311,13 @@ void NodeRegistry::add(NodeDecl decl) {
     throw std::logic_error("node type id '" + decl.type + "' must be 'category.Name'");
   if (impl_->decls.count(decl.type))
     throw std::logic_error("node type '" + decl.type + "' registered twice");
+  // Every node type has `on_error` (what the executor does when process() throws).
+  if (decl.find_param(kOnErrorParam) == nullptr)
+    decl.params.push_back(ParamDecl::choice(
+        std::string(kOnErrorParam), "stop", {"stop", "skip"},
+        "what the run does when this node throws on a message: stop = the run stops cleanly with "
+        "the error on this node; skip = the message is dropped, the error is counted and shown "
+        "on the node (state warning), and the run goes on"));
   auto key = decl.type;
   impl_->decls.emplace(std::move(key), std::make_unique<NodeDecl>(std::move(decl)));
 }

@@ -100,6 +100,9 @@ struct ParamDecl {
 
 class Node;
 
+/// The param every node type has (added at registration): "stop" or "skip".
+inline constexpr std::string_view kOnErrorParam = "on_error";
+
 struct NodeDecl {
   std::string type;  // stable id "category.Name"
   int version = 1;
@@ -128,6 +131,14 @@ struct NodeDecl {
                             InputPolicy policy = InputPolicy::Latest) &&;
   NodeDecl&& collect_input(std::string name, std::string port_type, std::string doc_text) &&;
   NodeDecl&& input(InputDecl d) &&;
+  /// A sample-and-hold input (required): the node reads the newest value; with max_age_s > 0 a
+  /// value older than that is stale (Context::is_stale) — how device loss reaches a node.
+  NodeDecl&& latest_input(std::string name, std::string port_type, std::string doc_text,
+                          double max_age_s = 0) &&;
+  /// A bounded queue input: at most `capacity` messages wait; when full the producer blocks or
+  /// the oldest waiting message is dropped (counted in the run report).
+  NodeDecl&& bounded_input(std::string name, std::string port_type, std::string doc_text,
+                           std::size_t capacity, FullPolicy when_full = FullPolicy::DropOldest) &&;
   NodeDecl&& output(std::string name, std::string port_type, std::string doc_text) &&;
   NodeDecl&& param(ParamDecl p) &&;
   NodeDecl&& parallel() &&;
@@ -232,6 +243,13 @@ class Context {
   virtual bool wait_for_ns(std::int64_t ns) { return !stop_requested(); }
   /// True in live runs (`cathflow run --live`).
   virtual bool is_live() const { return false; }
+  /// Whether input `index` has a link in the graph (optional inputs may have none).
+  virtual bool is_connected(std::size_t index) const { return index < decl().inputs.size(); }
+  bool is_connected(std::string_view name) const;
+  /// The run so far as JSON, in the shape of the `--report` file's "nodes" object
+  /// ({id: {type, state, calls, time_ms_total, ...}}) plus "wall_ms": for report nodes, which
+  /// call it from finish() (by then every node upstream has finished). Empty outside a run.
+  virtual json run_summary() const { return json::object(); }
 
   virtual const NodeDecl& decl() const = 0;
 };

@@ -153,6 +153,73 @@ TEST_CASE("a throwing node ends in error, names itself, and the run stops cleanl
   }
 }
 
+TEST_CASE("on_error = skip counts each error on the node, drops that message and goes on") {
+  for (int threads : {1, 2}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    Graph g;
+    g.add_node("src", "core.Counter", json{{"count", 1000}});
+    g.add_node("t", "test.Thrower", json{{"at", -1}, {"every", 100}, {"on_error", "skip"}});
+    g.add_node("sink", "core.Sink", json{{"write", false}});
+    g.add_link("src.out", "t.in");
+    g.add_link("t.out", "sink.in");
+    Executor ex(g);
+    auto r = ex.run();
+    REQUIRE(r.status == RunStatus::Ok);
+    REQUIRE(r.node("t")->errors == 10);
+    REQUIRE(r.node("t")->state == NodeState::Warning);
+    REQUIRE_THAT(r.node("t")->message,
+                 Catch::Contains("10 error(s) skipped") && Catch::Contains("boom at value"));
+    REQUIRE(r.node("sink")->messages_in == 990);
+    REQUIRE(r.to_json()["nodes"]["t"]["errors"] == 10);
+  }
+}
+
+TEST_CASE("on_error = stop (the default) stops at the first error and counts it") {
+  Graph g;
+  g.add_node("src", "core.Counter", json{{"count", 1000}});
+  g.add_node("t", "test.Thrower", json{{"at", -1}, {"every", 100}});
+  g.add_node("sink", "core.Sink", json{{"write", false}});
+  g.add_link("src.out", "t.in");
+  g.add_link("t.out", "sink.in");
+  auto r = run_graph(g);
+  REQUIRE(r.status == RunStatus::Error);
+  REQUIRE(r.failed_node == "t");
+  // Thrower is a parallel node: firings already running may throw too before the stop lands.
+  REQUIRE(r.node("t")->errors >= 1);
+  REQUIRE(r.node("t")->errors <= 10);
+  REQUIRE_THAT(r.message,
+               Catch::StartsWith("node 't' failed: boom at value ") && Catch::EndsWith("99"));
+}
+
+TEST_CASE("every node type has the on_error param, and a bad value is refused by validation") {
+  for (const NodeDecl* d : NodeRegistry::instance().all()) {
+    const ParamDecl* p = d->find_param(kOnErrorParam);
+    REQUIRE(p != nullptr);
+    REQUIRE(p->choices == std::vector<std::string>{"stop", "skip"});
+  }
+  Graph g;
+  g.add_node("src", "core.Counter", json{{"count", 3}, {"on_error", "ignore"}});
+  const auto problems = g.validate();
+  REQUIRE(problems.size() == 1);
+  REQUIRE_THAT(problems[0].str(), Catch::Contains("on_error") && Catch::Contains("skip"));
+}
+
+TEST_CASE("Context::is_connected tells a linked optional input from an unlinked one") {
+  for (bool linked : {false, true}) {
+    Graph g;
+    g.add_node("src", "core.Counter", json{{"count", 3}});
+    g.add_node("p", "test.ConnectedProbe");
+    g.add_node("sink", "core.Sink", json{{"write", false}});
+    g.add_link("src.out", "p.in");
+    if (linked) g.add_link("src.out", "p.opt");
+    g.add_link("p.out", "sink.in");
+    Executor ex(g);
+    REQUIRE(ex.run().status == RunStatus::Ok);
+    const auto v = sorted_values(ex, "sink");
+    REQUIRE(v == std::vector<std::int64_t>(3, linked ? 1 : 0));
+  }
+}
+
 TEST_CASE("a collector receiving a set of 20 out of order fires exactly once with all 20") {
   for (int threads : {1, 2}) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);

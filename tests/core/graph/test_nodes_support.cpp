@@ -41,19 +41,40 @@ class Thrower final : public Node {
         .input("in", "Int", "numbers")
         .output("out", "Int", "numbers")
         .param(ParamDecl::integer("at", 5, "value that throws"))
+        .param(ParamDecl::integer("every", 0, "also throw on every Nth value (0 = never)")
+                   .range(0, 1e9))
         .parallel();
   }
-  void configure(const Params& p) override { at_ = p.get_int("at"); }
+  void configure(const Params& p) override {
+    at_ = p.get_int("at");
+    every_ = p.get_int("every");
+  }
   void process(Context& ctx) override {
     const auto v = *ctx.in<std::int64_t>("in");
-    if (v == at_) throw std::runtime_error("boom at value " + std::to_string(v));
+    if (v == at_ || (every_ > 0 && v % every_ == every_ - 1))
+      throw std::runtime_error("boom at value " + std::to_string(v));
     ctx.emit("out", ctx.input(0));
   }
 
  private:
-  std::int64_t at_ = 5;
+  std::int64_t at_ = 5, every_ = 0;
 };
 CATHFLOW_REGISTER_NODE(Thrower);
+
+// Emits 1 when its optional input has a link in the graph, else 0 (Context::is_connected).
+class ConnectedProbe final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.ConnectedProbe", "Reports whether its optional input is linked.")
+        .input("in", "Int", "trigger")
+        .optional_input("opt", "Int", "maybe linked")
+        .output("out", "Int", "1 when `opt` is linked, else 0");
+  }
+  void process(Context& ctx) override {
+    ctx.emit("out", std::make_shared<const std::int64_t>(ctx.is_connected("opt") ? 1 : 0));
+  }
+};
+CATHFLOW_REGISTER_NODE(ConnectedProbe);
 
 class ShuffledSet final : public Node {
  public:
