@@ -219,19 +219,22 @@ int run(const RunArgs& a) {
     std::cerr << a.graph << ": " << problems.size() << " problem(s); nothing was run\n";
     return 2;
   }
-  RunOptions opts;
-  opts.threads = a.threads;
+  // The graph's own "run" section gives the defaults; flags override each field.
+  RunOptions opts = run_options_of(g);
+  if (a.threads > 0) opts.threads = a.threads;
   if (a.simulated && a.realtime) {
     std::cerr << "run: --realtime and --simulated exclude each other\n";
     return 2;
   }
-  if ((a.simulated || a.realtime || a.duration > 0) && !a.live) {
-    std::cerr << "run: --realtime, --simulated and --duration need --live\n";
+  if (a.live) opts.live = true;
+  if ((a.simulated || a.realtime || a.duration > 0) && !opts.live) {
+    std::cerr << "run: --realtime, --simulated and --duration need --live (or a graph whose "
+                 "\"run\" section has \"live\": true)\n";
     return 2;
   }
-  opts.live = a.live;
-  opts.clock = a.simulated ? ClockKind::Simulated : ClockKind::Realtime;
-  opts.duration_s = a.duration;
+  if (a.simulated) opts.clock = ClockKind::Simulated;
+  if (a.realtime) opts.clock = ClockKind::Realtime;
+  if (a.duration > 0) opts.duration_s = a.duration;
   if (!a.out.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(a.out, ec);
@@ -242,7 +245,7 @@ int run(const RunArgs& a) {
     opts.out_dir = std::filesystem::absolute(a.out);
   }
   const bool tty = isatty(STDERR_FILENO);
-  if (a.live) {
+  if (opts.live) {
     opts.progress_interval = std::chrono::milliseconds(1000);
     opts.on_progress = print_live_status;
   } else if (tty) {
@@ -294,7 +297,7 @@ int run(const RunArgs& a) {
   RunResult res = ex->run();
   finished = true;
   sig_thread.join();
-  if (tty && !a.live) std::fprintf(stderr, "\n");
+  if (tty && !opts.live) std::fprintf(stderr, "\n");
 
   if (!a.report.empty()) {
     try {
@@ -323,7 +326,7 @@ int run(const RunArgs& a) {
       return 3;
     case RunStatus::Stopped:
       std::cerr << a.graph << ": stopped on request; outputs flushed\n";
-      return a.live ? 0 : 4;  // SIGINT is how a live run normally ends
+      return opts.live ? 0 : 4;  // SIGINT is how a live run normally ends
   }
   return 3;
 }

@@ -1230,6 +1230,19 @@ RunResult Executor::run() {
   return result;
 }
 
+RunOptions run_options_of(const Graph& graph) {
+  RunOptions o;
+  const json& extra = graph.extra();
+  if (!extra.contains("run") || !extra["run"].is_object()) return o;
+  const json& r = extra["run"];
+  o.live = r.value("live", false);
+  o.clock = r.value("clock", std::string("realtime")) == "simulated" ? ClockKind::Simulated
+                                                                     : ClockKind::Realtime;
+  o.duration_s = r.value("duration_s", 0.0);
+  o.threads = r.value("threads", 0);
+  return o;
+}
+
 RunResult run_graph(const Graph& graph, RunOptions options) {
   try {
     Executor ex(graph, std::move(options));

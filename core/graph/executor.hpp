@@ -83,6 +83,11 @@ struct RunOptions {
   std::chrono::milliseconds progress_interval{500};
 };
 
+/// The run options a graph file asks for in its "run" section ({"live": true, "clock":
+/// "simulated", "duration_s": 12, "threads": 2}); defaults where it has none. The CLI and the
+/// editor start from these and let flags override each field.
+RunOptions run_options_of(const Graph& graph);
+
 class Executor {
  public:
   /// Validates the graph and instantiates and configures its nodes. Throws GraphInvalid with the

@@ -100,7 +100,9 @@ void dump_compact(const json& v, std::string& out) {
   }
 }
 
-const std::set<std::string> kTopKeys = {"format", "version", "doc", "nodes", "links", "ui", "meta"};
+const std::set<std::string> kTopKeys = {"format", "version", "doc", "run",
+                                        "nodes",  "links",   "ui",  "meta"};
+const std::set<std::string> kRunKeys = {"live", "clock", "duration_s", "threads"};
 const std::set<std::string> kNodeKeys = {"id", "type", "params", "ui", "doc"};
 const std::set<std::string> kLinkKeys = {"from", "to", "policy", "capacity"};
 
@@ -186,11 +188,39 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
 
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (!kTopKeys.count(it.key()))
-      add("/" + it.key(),
-          "unknown top-level key '" + it.key() + "'; keys are: " +
-              key_list(kTopKeys, {"format", "version", "doc", "nodes", "links", "ui", "meta"}));
+      add("/" + it.key(), "unknown top-level key '" + it.key() + "'; keys are: " +
+                              key_list(kTopKeys, {"format", "version", "doc", "run", "nodes",
+                                                  "links", "ui", "meta"}));
     else if (it.key() == "doc" || it.key() == "ui" || it.key() == "meta")
       r.graph.extra()[it.key()] = it.value();
+  }
+  // "run": how the graph runs by default (command-line flags override each field).
+  if (j.contains("run")) {
+    const json& run = j["run"];
+    const std::size_t before = r.problems.size();
+    if (!run.is_object()) {
+      add("/run", "run: expected an object {live, clock, duration_s, threads}, found " + kind(run));
+    } else {
+      for (auto it = run.begin(); it != run.end(); ++it) {
+        const std::string at = "/run/" + it.key();
+        const json& v = it.value();
+        if (!kRunKeys.count(it.key()))
+          add(at, "run: unknown key '" + it.key() + "'; keys are: " +
+                      key_list(kRunKeys, {"live", "clock", "duration_s", "threads"}));
+        else if (it.key() == "live" && !v.is_boolean())
+          add(at, "run.live: expected true or false, found " + kind(v));
+        else if (it.key() == "clock" && !(v.is_string() && (v == "realtime" || v == "simulated")))
+          add(at, "run.clock: expected \"realtime\" or \"simulated\", found " + v.dump());
+        else if (it.key() == "duration_s" && !(v.is_number() && v.get<double>() >= 0))
+          add(at, "run.duration_s: expected a number of seconds >= 0, found " + v.dump());
+        else if (it.key() == "threads" && !(v.is_number_integer() && v.get<int>() >= 0))
+          add(at, "run.threads: expected an integer >= 0, found " + v.dump());
+      }
+      if (r.problems.size() == before && (run.contains("clock") || run.contains("duration_s")) &&
+          !run.value("live", false))
+        add("/run", "run: clock and duration_s apply to live runs only; add \"live\": true");
+    }
+    if (r.problems.size() == before) r.graph.extra()["run"] = run;
   }
 
   // Nodes.
@@ -363,6 +393,7 @@ json graph_to_json(const Graph& g) {
   j["format"] = "cathflow-graph";
   j["version"] = Graph::kFormatVersion;
   if (g.extra().contains("doc")) j["doc"] = g.extra()["doc"];
+  if (g.extra().contains("run")) j["run"] = g.extra()["run"];
   json nodes = json::array();
   for (const auto& n : g.nodes()) {
     json o = json::object();

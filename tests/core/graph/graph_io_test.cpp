@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <fstream>
 
+#include "core/graph/executor.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -110,4 +111,57 @@ TEST_CASE("unreadable files are a problem, not an exception") {
   auto r = load_graph("/nonexistent/graph.json");
   REQUIRE_FALSE(r.ok());
   REQUIRE(r.problems[0].str().find("/nonexistent/graph.json: cannot open graph file") == 0);
+}
+
+TEST_CASE("a graph's run section round-trips and gives the default run options") {
+  const std::string text = R"({
+  "format": "cathflow-graph",
+  "version": 1,
+  "run": {"live": true, "clock": "simulated", "duration_s": 4.5, "threads": 2},
+  "nodes": [{"id": "c", "type": "core.Counter", "params": {}}],
+  "links": []
+})";
+  auto r = graph_from_json_text(text, "run.json");
+  REQUIRE(r.problems.empty());
+  const RunOptions o = run_options_of(r.graph);
+  REQUIRE(o.live);
+  REQUIRE(o.clock == ClockKind::Simulated);
+  REQUIRE(o.duration_s == 4.5);
+  REQUIRE(o.threads == 2);
+  auto back = graph_from_json_text(graph_to_json_text(r.graph), "run.json");
+  REQUIRE(back.problems.empty());
+  REQUIRE(graph_to_json_text(back.graph) == graph_to_json_text(r.graph));
+  REQUIRE_THAT(graph_to_json_text(r.graph), Catch::Contains("\"run\""));
+  // Without a section: a batch run.
+  Graph g;
+  REQUIRE_FALSE(run_options_of(g).live);
+}
+
+TEST_CASE("a bad run section is a problem naming the field, what was expected and found") {
+  auto with = [](const std::string& run) {
+    return graph_from_json_text(R"({"format": "cathflow-graph", "version": 1, "run": )" + run +
+                                    R"(, "nodes": [], "links": []})",
+                                "bad_run.json");
+  };
+  auto r = with(R"({"clock": "fast", "live": true})");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE(r.problems[0].json_path == "/run/clock");
+  REQUIRE_THAT(r.problems[0].str(), Catch::Contains("bad_run.json") &&
+                                        Catch::Contains("\"realtime\" or \"simulated\"") &&
+                                        Catch::Contains("\"fast\""));
+  r = with(R"({"live": "yes"})");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE_THAT(r.problems[0].str(), Catch::Contains("run.live") && Catch::Contains("string"));
+  r = with(R"({"duration_s": -1, "live": true})");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE(r.problems[0].json_path == "/run/duration_s");
+  r = with(R"({"speed": 2})");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE_THAT(r.problems[0].str(), Catch::Contains("unknown key 'speed'"));
+  r = with(R"({"duration_s": 3})");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE_THAT(r.problems[0].str(), Catch::Contains("live runs only"));
+  r = with("[1]");
+  REQUIRE(r.problems.size() == 1);
+  REQUIRE(r.problems[0].json_path == "/run");
 }
