@@ -7,7 +7,7 @@ packages=(
   libtbb-dev
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev libeigen3-dev
   libopencv-dev
-  libglfw3-dev libgl-dev libimgui-dev
+  libglfw3-dev libgl-dev libegl-dev libimgui-dev
   nlohmann-json3-dev
   catch2
   libcli11-dev

@@ -1,2 +1,3 @@
-find_package(OpenCV REQUIRED core imgcodecs)
-set(CATHFLOW_TEST_LIBS ${OpenCV_LIBS})
+find_package(OpenCV REQUIRED core imgproc imgcodecs videoio)
+find_package(OpenGL REQUIRED)
+set(CATHFLOW_TEST_LIBS ${OpenCV_LIBS} OpenGL::GL)
