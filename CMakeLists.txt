@@ -52,7 +52,7 @@ endif()
 
 add_subdirectory(core)
 # Node folders; each defines cathflow::nodes_<folder>.
-set(CATHFLOW_NODE_FOLDERS "io;segmentation;meshing;registration;devices;render" CACHE STRING
+set(CATHFLOW_NODE_FOLDERS "io;segmentation;meshing;registration;devices;render;report" CACHE STRING
   "node folders to build (all by default; a subset speeds up work on one folder)")
 foreach(folder ${CATHFLOW_NODE_FOLDERS})
   if(folder STREQUAL "render" AND NOT CATHFLOW_BUILD_RENDER)

@@ -25,7 +25,7 @@ function(cathflow_add_folder_tests rel)
 endfunction()
 
 cathflow_add_folder_tests(core/graph)
-foreach(folder io segmentation meshing registration devices render)
+foreach(folder io segmentation meshing registration devices render report)
   if(TARGET cathflow_nodes_${folder} AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/nodes/${folder})
     # A folder may add libraries its tests need in tests/nodes/<folder>/deps.cmake by setting
     # CATHFLOW_TEST_LIBS (e.g. DCMTK::DCMTK after find_package(DCMTK)).
