@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -336,22 +335,67 @@ double XraySimulator::line_integral(const Projection& p, int phase, double u, do
   return a;
 }
 
-XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
-                                std::uint64_t frame_index, XrayTruth* truth) const {
-  if (p.width <= 0 || p.height <= 0 || p.width > 16384 || p.height > 16384)
-    throw std::invalid_argument("projection from '" + p.from + "': detector size " +
-                                std::to_string(p.width) + " x " + std::to_string(p.height) +
-                                " px, expected 1 .. 16384 on each side");
-  if (phase < 0 || phase >= heart_.phase_count())
-    throw std::invalid_argument("phase " + std::to_string(phase) + " outside 0 .. " +
-                                std::to_string(heart_.phase_count() - 1));
+namespace {
+// xoshiro256** (Blackman & Vigna): fast, good-quality 64-bit generator for the per-row noise.
+struct Xoshiro {
+  std::uint64_t s[4];
+  explicit Xoshiro(std::uint64_t seed) {
+    for (auto& v : s) v = seed = splitmix(seed);
+  }
+  static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  std::uint64_t next() {
+    const std::uint64_t r = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
+    s[2] ^= s[0], s[3] ^= s[1], s[1] ^= s[2], s[0] ^= s[3], s[2] ^= t, s[3] = rotl(s[3], 45);
+    return r;
+  }
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }  // [0, 1)
+};
+// Standard normal deviates in pairs (Box–Muller).
+struct Normal {
+  Xoshiro& g;
+  double spare = 0;
+  bool has = false;
+  double operator()() {
+    if (has) {
+      has = false;
+      return spare;
+    }
+    const double u1 = 1.0 - g.uniform(), u2 = g.uniform();
+    const double r = std::sqrt(-2.0 * std::log(u1)), a = 2 * 3.14159265358979323846 * u2;
+    spare = r * std::sin(a);
+    has = true;
+    return r * std::cos(a);
+  }
+};
+// Poisson deviate for small means (Knuth's multiplication method; lambda <= 64).
+long poisson_small(double lambda, Xoshiro& g) {
+  const double limit = std::exp(-lambda);
+  long k = 0;
+  double prod = g.uniform();
+  while (prod > limit) {
+    ++k;
+    prod *= g.uniform();
+  }
+  return k;
+}
+bool same_projection(const Projection& a, const Projection& b) {
+  return a.P == b.P && a.width == b.width && a.height == b.height && a.from == b.from;
+}
+}  // namespace
+
+std::shared_ptr<const std::vector<float>> XraySimulator::anatomy_map(const Projection& p,
+                                                                     int phase) const {
+  {
+    std::lock_guard lock(cache_mutex_);
+    if (!cached_for_ || !same_projection(*cached_for_, p)) {
+      cache_.assign(static_cast<std::size_t>(heart_.phase_count()), nullptr);
+      cached_for_ = p;
+    }
+    if (cache_[phase]) return cache_[phase];
+  }
   const RayGeometry g = RayGeometry::of(p);
   const int w = p.width, h = p.height;
-  const std::size_t n = static_cast<std::size_t>(w) * h;
-  std::vector<float> cath(n, 0.f);
-  const Vec3 tip = tip_at(t_s);
-  if (cfg_.catheter) draw_catheter(cfg_, p, g, wire_at(t_s), tip, cath);
-
+  auto map = std::make_shared<std::vector<float>>(static_cast<std::size_t>(w) * h);
   // Pixels whose rays may meet the heart: the projected bounding box of its outer surfaces.
   const auto& s = heart_.shape(phase);
   int hx0 = 0, hx1 = w - 1, hy0 = 0, hy1 = h - 1;
@@ -374,36 +418,24 @@ XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
       v1 = std::max(v1, uv[1]);
     }
     if (!behind) {
-      hx0 = std::max(0, static_cast<int>(std::floor(u0)) - 1);
-      hx1 = std::min(w - 1, static_cast<int>(std::ceil(u1)) + 1);
-      hy0 = std::max(0, static_cast<int>(std::floor(v0)) - 1);
-      hy1 = std::min(h - 1, static_cast<int>(std::ceil(v1)) + 1);
+      hx0 = static_cast<int>(std::clamp(std::floor(u0) - 1, -1.0, static_cast<double>(w)));
+      hx1 = static_cast<int>(std::clamp(std::ceil(u1) + 1, -1.0, static_cast<double>(w)));
+      hy0 = static_cast<int>(std::clamp(std::floor(v0) - 1, -1.0, static_cast<double>(h)));
+      hy1 = static_cast<int>(std::clamp(std::ceil(v1) + 1, -1.0, static_cast<double>(h)));
     }
   }
-
-  XrayFrame f;
-  f.width = w;
-  f.height = h;
-  f.bits = cfg_.bits;
-  f.pixels.resize(n);
-  const double maxv = cfg_.bits == 8 ? 255.0 : 65535.0;
-  const double scale = maxv / (cfg_.window_max - cfg_.window_min);
-  const double n0 = cfg_.photons_per_pixel;
-  const std::uint64_t frame_seed = splitmix(cfg_.noise_seed ^ splitmix(frame_index + 1));
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y != rows.end(); ++y) {
-      std::mt19937_64 rng(splitmix(frame_seed + static_cast<std::uint64_t>(y)));
-      std::normal_distribution<double> normal(0.0, 1.0);
       const bool heart_row = y >= hy0 && y <= hy1;
+      float* out = map->data() + static_cast<std::size_t>(y) * w;
       for (int x = 0; x < w; ++x) {
-        const std::size_t i = static_cast<std::size_t>(y) * w + x;
         double a;
         if (heart_row && x >= hx0 && x <= hx1) {
           const auto l = chords_mm(g, phase, x, y);
           a = cfg_.mu_body_per_mm * l[0] + cfg_.blood_contrast_per_mm * (l[1] + l[3]) +
               cfg_.myocardium_contrast_per_mm * (l[2] + l[4]);
         } else {
-          // Body only (cheap: the heart terms vanish outside its box).
+          // Body only: the heart terms vanish outside its box.
           const Vec3 d = g.du * x + g.dv * y + g.d0;
           const double ox = (g.source.x - body_cx_) / body_ax_,
                        oy = (g.source.y - body_cy_) / body_ay_;
@@ -417,21 +449,66 @@ XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
           }
           a = cfg_.mu_body_per_mm * std::max(0.0, len) * norm(d);
         }
-        a += cath[i];
+        out[x] = static_cast<float>(a);
+      }
+    }
+  });
+  std::lock_guard lock(cache_mutex_);
+  const std::size_t bytes = map->size() * sizeof(float);
+  std::size_t held = 0;
+  for (const auto& m : cache_) held += m ? m->size() * sizeof(float) : 0;
+  if (cached_for_ && same_projection(*cached_for_, p) && held + bytes <= kCacheBytes)
+    cache_[phase] = map;
+  return map;
+}
+
+XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
+                                std::uint64_t frame_index, XrayTruth* truth) const {
+  if (p.width <= 0 || p.height <= 0 || p.width > 16384 || p.height > 16384)
+    throw std::invalid_argument("projection from '" + p.from + "': detector size " +
+                                std::to_string(p.width) + " x " + std::to_string(p.height) +
+                                " px, expected 1 .. 16384 on each side");
+  if (phase < 0 || phase >= heart_.phase_count())
+    throw std::invalid_argument("phase " + std::to_string(phase) + " outside 0 .. " +
+                                std::to_string(heart_.phase_count() - 1));
+  const RayGeometry g = RayGeometry::of(p);  // checks the projection before anything else
+  const int w = p.width, h = p.height;
+  const std::size_t n = static_cast<std::size_t>(w) * h;
+  const auto anatomy = anatomy_map(p, phase);
+  std::vector<float> cath;
+  const Vec3 tip = tip_at(t_s);
+  if (cfg_.catheter) {
+    cath.assign(n, 0.f);
+    draw_catheter(cfg_, p, g, wire_at(t_s), tip, cath);
+  }
+
+  XrayFrame f;
+  f.width = w;
+  f.height = h;
+  f.bits = cfg_.bits;
+  f.pixels.resize(n);
+  const double maxv = cfg_.bits == 8 ? 255.0 : 65535.0;
+  const double scale = maxv / (cfg_.window_max - cfg_.window_min);
+  const double n0 = cfg_.photons_per_pixel, log_n0 = std::log(n0);
+  const std::uint64_t frame_seed = splitmix(cfg_.noise_seed ^ splitmix(frame_index + 1));
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      Xoshiro rng(frame_seed + static_cast<std::uint64_t>(y));
+      Normal normal{rng};
+      const std::size_t row = static_cast<std::size_t>(y) * w;
+      for (int x = 0; x < w; ++x) {
+        const std::size_t i = row + x;
+        const double a = (*anatomy)[i] + (cath.empty() ? 0.f : cath[i]);
         double measured = a;
         if (cfg_.noise) {
+          // Photon count N ~ Poisson(lambda), Gaussian with the same mean and variance above 64.
           const double lambda = n0 * std::exp(-a);
-          double count;
-          if (lambda > 64) {
-            count = lambda + std::sqrt(lambda) * normal(rng);
-          } else {
-            std::poisson_distribution<long> pois(lambda);
-            count = static_cast<double>(pois(rng));
-          }
-          measured = std::log(n0 / std::max(count, 0.5));
+          const double count = lambda > 64 ? lambda + std::sqrt(lambda) * normal()
+                                           : static_cast<double>(poisson_small(lambda, rng));
+          measured = log_n0 - std::log(std::max(count, 0.5));
         }
         const double val = std::clamp((measured - cfg_.window_min) * scale, 0.0, maxv);
-        f.pixels[i] = static_cast<std::uint16_t>(std::lround(val));
+        f.pixels[i] = static_cast<std::uint16_t>(val + 0.5);
       }
     }
   });

@@ -33,6 +33,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -132,11 +133,18 @@ class XraySimulator {
 
   /// Renders one frame (the projection's width x height) of phase `phase` at time t.
   /// `frame_index` selects the noise realisation (deterministic per seed and index).
+  /// The anatomy's line integrals (noise-free, no catheter) are computed once per phase and
+  /// projection and kept (up to `kCacheBytes`); a new projection clears them. Thread-safe.
   XrayFrame render(const Projection& p, int phase, double t_s, std::uint64_t frame_index,
                    XrayTruth* truth = nullptr) const;
+  static constexpr std::size_t kCacheBytes = 512ull << 20;
 
  private:
+  std::shared_ptr<const std::vector<float>> anatomy_map(const Projection& p, int phase) const;
   XraySimConfig cfg_;
+  mutable std::mutex cache_mutex_;
+  mutable std::optional<Projection> cached_for_;
+  mutable std::vector<std::shared_ptr<const std::vector<float>>> cache_;
   phantom::HeartModel heart_;
   Mat4 to_heart_ = Mat4::identity();
   double body_cx_ = 0, body_cy_ = 0, body_ax_ = 165, body_ay_ = 120;
