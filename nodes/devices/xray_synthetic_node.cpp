@@ -38,10 +38,9 @@ class XraySynthetic final : public Node {
         .input("clock", "Any",
                "one frame per message, at the message's timestamp (e.g. "
                "devices.FrameClock.tick); the frame number is its sequence")
-        .input("projection", "Projection",
-               "3x4 projection from `anatomy_frame` to detector pixels (newest held; e.g. "
-               "registration.Compose of the chain ending in registration.CArmProjection)",
-               InputPolicy::Latest)
+        .latest_input("projection", "Projection",
+                      "3x4 projection from `anatomy_frame` to detector pixels (newest held; e.g. "
+                      "registration.Compose of the chain ending in registration.CArmProjection)")
         .output("frame", "XrayFrame", "the synthetic frame (8 or 16 bits)")
         .output("true_phase", "CardiacPhase",
                 "the true cardiac phase of the frame (index into the phantom's series)")

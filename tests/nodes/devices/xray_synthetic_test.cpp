@@ -6,12 +6,15 @@
 #include "nodes/devices/xray_synthetic.hpp"
 
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/graph/executor.hpp"
+#include "core/graph/graph.hpp"
 #include "core/types/geometry.hpp"
 #include "core/types/image.hpp"
 #include "core/types/signals.hpp"
@@ -305,4 +308,33 @@ TEST_CASE("xray synthetic: documentation figure", "[.figure]") {
   const auto out = test::source_dir() / "docs" / "figures" / "xray_synthetic.png";
   std::filesystem::create_directories(out.parent_path());
   REQUIRE(cv::imwrite(out.string(), both));
+}
+
+TEST_CASE("xray synthetic through the executor: batch N frames, realtime live run paced") {
+  for (const bool live : {false, true}) {
+    Graph g;
+    g.add_node("clock", "devices.FrameClock", json{{"rate_hz", 30}, {"count", 15}});
+    g.add_node("carm", "registration.CArmProjection",
+               json{{"frame", "patient"},
+                    {"width", 32},
+                    {"height", 32},
+                    {"pixel_spacing_u", 8.0},
+                    {"pixel_spacing_v", 8.0}});
+    g.add_node("xray", "devices.XraySynthetic");
+    g.add_node("sink", "core.Sink", json{{"write", false}});
+    g.add_link("clock.tick", "xray.clock");
+    g.add_link("carm.projection", "xray.projection");
+    g.add_link("xray.frame", "sink.in");
+    RunOptions o;
+    o.live = live;
+    const auto t0 = std::chrono::steady_clock::now();
+    const RunResult r = run_graph(g, o);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    INFO(r.message);
+    REQUIRE(r.status == RunStatus::Ok);
+    CHECK(r.node("sink")->messages_in == 15);
+    // 15 frames at 30 frames/s: the last is due at 0.467 s of run time.
+    if (live) CHECK(s >= 0.45);
+    WARN((live ? "realtime live" : "batch") << " run of 15 frames took " << s << " s");
+  }
 }
