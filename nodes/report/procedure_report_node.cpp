@@ -42,9 +42,12 @@ class ProcedureReport final : public Node {
         .optional_input("phase", "CardiacPhase", "the cardiac phase computed for each X-ray frame")
         .optional_input("true_phase", "CardiacPhase",
                         "the true cardiac phase of each frame (devices.XraySynthetic)")
-        .optional_input("figures", "Image2D",
-                        "figures to embed; each is named after the node that made it, and "
-                        "captioned from `captions`")
+        .optional_input("figure_1", "Image2D",
+                        "a figure to embed (the last image received is kept), named after the "
+                        "node that made it and captioned from `captions`")
+        .optional_input("figure_2", "Image2D", "a second figure (as figure_1)")
+        .optional_input("figure_3", "Image2D", "a third figure (as figure_1)")
+        .optional_input("figure_4", "Image2D", "a fourth figure (as figure_1)")
         .optional_input("overlay", "Image2D", "overlay frames; key frames are kept (`keyframes`)")
         .param(ParamDecl::choice("overlay_path", "delaunay",
                                  {"delaunay", "marching_cubes", "serial_sections"},
@@ -119,6 +122,10 @@ class ProcedureReport final : public Node {
       throw std::runtime_error("param 'truth': file '" + truth_path.string() + "' not found");
     }
     in_.run_summary = ctx.run_summary();
+    std::vector<report::Figure> figs;
+    for (auto& [input, f] : figures_) figs.push_back(f);
+    figs.insert(figs.end(), keyframes_taken_.begin(), keyframes_taken_.end());
+    in_.figures = std::move(figs);
     const auto rep = report::build_report(in_);
     report::write_report(ctx.out_dir(), in_, rep);
     std::size_t met = 0;
@@ -168,15 +175,14 @@ class ProcedureReport final : public Node {
     } else if (input == "true_phase") {
       const auto p = m.as<CardiacPhase>();
       in_.phase_true[p->frame_time_ns ? p->frame_time_ns : m.timestamp_ns] = *p;
-    } else if (input == "figures") {
-      std::string id = m.source.empty() ? std::string("figure") : std::string(m.source);
-      const int n = ++figure_counts_[id];
+    } else if (input.rfind("figure_", 0) == 0) {
+      const std::string id = m.source.empty() ? input : std::string(m.source);
       const auto cap = captions_.find(id);
       report::Figure f;
-      f.id = n == 1 ? id : id + "_" + std::to_string(n);
+      f.id = id;
       f.caption = cap != captions_.end() ? cap->second : id;
       f.image = *m.as<Image2D>();
-      in_.figures.push_back(std::move(f));
+      figures_[input] = std::move(f);  // the last image of each figure input
     } else if (input == "overlay") {
       const std::int64_t k = overlay_count_++;
       if (k % keyframe_every_ == 0 && kept_keyframes_ < keyframes_) {
@@ -187,7 +193,7 @@ class ProcedureReport final : public Node {
                     std::to_string(static_cast<double>(m.timestamp_ns) / 1e9).substr(0, 6) +
                     " s (run clock)";
         f.image = *m.as<Image2D>();
-        in_.figures.push_back(std::move(f));
+        keyframes_taken_.push_back(std::move(f));
       }
     }
     (void)ctx;
@@ -196,7 +202,8 @@ class ProcedureReport final : public Node {
   report::ReportInputs in_;
   std::vector<std::shared_ptr<const void>> seen_;  // the last payload taken, per input
   std::map<std::string, std::string> captions_;
-  std::map<std::string, int> figure_counts_;
+  std::map<std::string, report::Figure> figures_;  // by input (figure_1 .. figure_4)
+  std::vector<report::Figure> keyframes_taken_;
   std::filesystem::path truth_;
   int keyframes_ = 4, kept_keyframes_ = 0;
   std::int64_t keyframe_every_ = 60, overlay_count_ = 0;

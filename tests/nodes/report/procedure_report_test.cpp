@@ -186,7 +186,11 @@ TEST_CASE("report.ProcedureReport takes each new message once and writes the rep
   img.pixels.assign(16 * 16 * 4, 90);
   Message fig = make_message<Image2D>(std::make_shared<const Image2D>(img));
   fig.source = "fig_a";
-  t.ctx->set_input("figures", fig);
+  t.ctx->set_input("figure_2", fig);
+  t.fire();
+  Message fig2 = make_message<Image2D>(std::make_shared<const Image2D>(img));
+  fig2.source = "fig_a";
+  t.ctx->set_input("figure_2", fig2);  // a newer image on the same input replaces the first
   t.fire();
   t.node->finish(*t.ctx);
   const json r = json::parse(test::read_text(dir / "report.json"));
