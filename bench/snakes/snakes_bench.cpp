@@ -6,7 +6,10 @@
 //   2. RVSC p09: 0020 from the expert contour shrunk by 20 %; 0022 (ED) the same, then 0023 (ES)
 //      from the ED result shrunk by init_shrink;
 //   3. speed: ms per snake per slice, and 12 slices x 20 phases x 2 snakes (LV endo + epi).
-// Usage: bench_snakes [--peer-threads N]; reads ../shared/data when present.
+// Usage: bench_snakes [--detail] [--quick] [--set=param=value ...]; reads ../shared/data when
+// present. --detail prints every slice-phase of the propagation (status, Dice, contour distance,
+// the truth's level);
+// --quick stops after the phantom propagation's scores.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -51,7 +54,56 @@ std::vector<Point2> polygon_of(const nlohmann::json& j) {
 }
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  bool detail = false, quick = false;
+  SnakeParams sp;
+  PropagationParams pp;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--detail")
+      detail = true;
+    else if (arg == "--quick")
+      quick = true;
+    else if (arg.rfind("--set=", 0) == 0) {
+      // --set=name=value: a snake or propagation param of the phantom runs (for settings search)
+      const std::string kv = arg.substr(6);
+      const auto eq = kv.find('=');
+      const std::string k = kv.substr(0, eq);
+      const double v = eq == std::string::npos ? 0 : std::atof(kv.c_str() + eq + 1);
+      if (k == "control_points")
+        sp.control_points = int(v);
+      else if (k == "region_weight")
+        sp.region_weight = v;
+      else if (k == "flux_weight")
+        sp.flux_weight = v;
+      else if (k == "regularity_weight")
+        sp.regularity_weight = v;
+      else if (k == "band_width_mm")
+        sp.band_width_mm = v;
+      else if (k == "smoothing_mm")
+        sp.smoothing_mm = v;
+      else if (k == "levels")
+        sp.levels = int(v);
+      else if (k == "end_area_fraction")
+        pp.end_area_fraction = v;
+      else if (k == "end_contrast_fraction")
+        pp.end_contrast_fraction = v;
+      else if (k == "end_phase_contrast_fraction")
+        pp.end_phase_contrast_fraction = v;
+      else if (k == "init_shrink")
+        pp.init_shrink = v;
+      else {
+        std::fprintf(stderr, "bench_snakes: unknown param '%s'\n", k.c_str());
+        return 2;
+      }
+    } else {
+      std::fprintf(
+          stderr,
+          "bench_snakes: unknown argument '%s' (expected --detail, --quick, --set=name=value)\n",
+          arg.c_str());
+      return 2;
+    }
+  }
   const fs::path tmp =
       fs::temp_directory_path() / ("cathflow_bench_snakes_" + std::to_string(::getpid()));
   fs::create_directories(tmp);
@@ -86,11 +138,10 @@ int main() {
     return init;
   };
   t0 = Clock::now();
-  const auto prop =
-      propagate_snakes(vols, {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}})},
-                       SnakeParams{}, PropagationParams{});
+  const auto prop = propagate_snakes(
+      vols, {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}})}, sp, pp);
   const double t_prop = secs(t0);
-  // Scored slices (8 mm slab inside the blood pool) as in snake_phantom_test.
+  // Scored slices: every slice-phase the blood pool is on, as in snake_phantom_test.
   struct Score {
     double worst = 1, sum = 0, worst_mcd = 0, sum_mcd = 0;
     int n = 0, missed = 0;
@@ -103,59 +154,79 @@ int main() {
     ++s.n;
   };
   Score ours_prop, ours_single, peer_single;
-  std::vector<std::tuple<int, int, std::vector<Point2>>> scored;  // phase, slice, truth
+  std::vector<std::tuple<int, int, test::SlabTruth>> scored;  // phase, slice, truth
+  int spurious = 0;
   for (int p = 0; p < model.phase_count(); ++p) {
-    const auto& s = model.shape(p);
     for (int k = 0; k < nz; ++k) {
-      const auto truth = test::lv_truth_polygon(model, p, k);
-      const double zh =
-          model.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
-      if (!truth || zh + 0.5 * g.spacing[2] > s.base_z ||
-          zh - 0.5 * g.spacing[2] < s.lv_blood.centre.z - s.lv_blood.semi_axes.z)
-        continue;
-      scored.emplace_back(p, k, *truth);
+      // Every slice-phase the blood pool is on (it fills half the 8 mm slab on its axis), with
+      // the slab's partial-volume truth, as in snake_phantom_test.
+      const auto truth = test::lv_slab_truth(model, p, k);
       const Contour* found = nullptr;
       for (const auto& sl : prop.stacks[p].slices)
         if (sl.slice_index == k)
           for (const auto& c : sl.contours)
             if (!c.flagged) found = &c;
+      std::string status = "-", note;
+      for (const auto& e : prop.diagnostics["entries"])
+        if (e["phase"] == p && e["slice"] == k) {
+          status = e["status"].get<std::string>();
+          note = e["note"].get<std::string>();
+        }
+      if (!truth) {
+        spurious += found != nullptr;
+        if (detail && status != "-")
+          std::printf("  phase %2d slice %2d: not on (axis fill %.3f); snake %s %s\n", p, k,
+                      test::lv_axis_fill(model, p, k), status.c_str(), note.c_str());
+        continue;
+      }
+      scored.emplace_back(p, k, *truth);
       if (!found) {
         ++ours_prop.missed;
+        if (detail)
+          std::printf(
+              "  phase %2d slice %2d: on (level %.3f, centre %.3f, axis fill %.3f, area %.0f px), "
+              "MISSED: %s %s\n",
+              p, k, truth->rho, truth->centre_rho, truth->axis_fill,
+              std::abs(signed_area(truth->polygon)), status.c_str(), note.c_str());
         continue;
       }
       std::vector<Point2> px;
       for (const auto& q : found->samples) px.push_back(patient_to_pixel(g, k, q, "sample"));
-      score(ours_prop,
-            test::dice(
-                px,
-                [&](double x, double y) {
-                  return inside_polygon(*truth, {x, y});
-                },
-                g.size[0], g.size[1]),
-            test::mean_contour_distance(px, *truth));
+      const double d = test::dice(px, truth->inside, g.size[0], g.size[1], truth->box);
+      const double m = test::mean_contour_distance(px, truth->polygon);
+      score(ours_prop, d, m);
+      if (detail)
+        std::printf(
+            "  phase %2d slice %2d: on (level %.3f, centre %.3f, area %.0f px) Dice %.4f MCD "
+            "%.3f px%s\n",
+            p, k, truth->rho, truth->centre_rho, std::abs(signed_area(truth->polygon)), d, m,
+            d < 0.95 || m > 1 ? "  <-- below goal" : "");
     }
+  }
+  if (quick) {
+    std::printf(
+        "propagation %.2f s: %zu on, missed %d, spurious %d; Dice worst %.4f mean %.4f; "
+        "MCD worst %.3f px\n",
+        t_prop, scored.size(), ours_prop.missed, spurious, ours_prop.worst,
+        ours_prop.n ? ours_prop.sum / ours_prop.n : 0, ours_prop.worst_mcd);
+    fs::remove_all(tmp);
+    return 0;
   }
   // Single-slice snakes from each scored slice's own half-radius circle (ours now, peer later).
   double t_single = 0;
   int n_single = 0;
   for (const auto& [p, k, truth] : scored) {
-    const auto start = test::half_radius_circle(truth, 64);
+    const auto start = test::half_radius_circle(truth.polygon, 64);
     SliceSnake s;
     s.label = "lv_endo";
     s.polarity = Polarity::Bright;
-    s.control_points = ClosedBSpline::fit(start, SnakeParams{}.control_points).control_points();
+    s.control_points = ClosedBSpline::fit(start, sp.control_points).control_points();
     t0 = Clock::now();
-    const auto r = run_slice(*vols[p], k, {s}, SnakeParams{});
+    const auto r = run_slice(*vols[p], k, {s}, sp);
     t_single += secs(t0);
     ++n_single;
-    score(ours_single,
-          test::dice(
-              r[0].samples,
-              [&](double x, double y) {
-                return inside_polygon(truth, {x, y});
-              },
-              g.size[0], g.size[1]),
-          test::mean_contour_distance(r[0].samples, truth));
+    score(ours_single, test::dice(r[0].samples, truth.inside, g.size[0], g.size[1], truth.box),
+          test::mean_contour_distance(r[0].samples, truth.polygon));
     if ((p % 4) == 0) {  // the peer is slow: every 4th phase
       Job j;
       j.id = "ph_" + std::to_string(p) + "_" + std::to_string(k);
@@ -180,7 +251,7 @@ int main() {
   t0 = Clock::now();
   const auto prop2 = propagate_snakes(
       vols, {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}, {"lv_epi", epi_start}})},
-      SnakeParams{}, PropagationParams{});
+      sp, pp);
   const double t_prop2 = secs(t0);
   int snakes2 = 0;
   for (const auto& e : prop2.diagnostics["entries"]) (void)e, ++snakes2;
@@ -209,17 +280,12 @@ int main() {
     }
     auto dice_rv = [&](const std::string& id, const std::vector<Point2>& p) {
       const auto& ex = experts[id];
-      return test::dice(
-          p,
-          [&](double x, double y) {
-            return inside_polygon(ex, {x, y});
-          },
-          rvim[id].image.width, rvim[id].image.height);
+      return test::dice_polygons(p, ex, rvim[id].image.width, rvim[id].image.height);
     };
     for (const char* id : {"0020", "0022"}) {
       const auto start = scale_about_centroid(experts[id], 0.8);
       t0 = Clock::now();
-      const auto r = test::rvsc_snake(rvim[id], start);
+      const auto r = test::rvsc_snake(rvim[id], start, 20, sp);
       t_rv += secs(t0), ++n_rv;
       rvs.push_back({id, dice_rv(id, start), dice_rv(id, r.samples)});
       Job j;
@@ -228,10 +294,10 @@ int main() {
       j.start = start;
       jobs.push_back(j);
       if (std::string(id) == "0022") {
-        const double sh = PropagationParams{}.init_shrink;
+        const double sh = pp.init_shrink;
         const auto start3 = scale_about_centroid(r.samples, sh);
         t0 = Clock::now();
-        const auto r3 = test::rvsc_snake(rvim["0023"], start3);
+        const auto r3 = test::rvsc_snake(rvim["0023"], start3, 20, sp);
         t_rv += secs(t0), ++n_rv;
         rvs.push_back({"0022->0023", dice_rv("0023", r.samples), dice_rv("0023", r3.samples)});
         Job j3;
@@ -275,14 +341,8 @@ int main() {
       const std::string id = "ph_" + std::to_string(p) + "_" + std::to_string(k);
       if (!peer.contains(id)) continue;
       const auto c = polygon_of(peer[id]["contour"]);
-      score(peer_single,
-            test::dice(
-                c,
-                [&](double x, double y) {
-                  return inside_polygon(truth, {x, y});
-                },
-                g.size[0], g.size[1]),
-            test::mean_contour_distance(c, truth));
+      score(peer_single, test::dice(c, truth.inside, g.size[0], g.size[1], truth.box),
+            test::mean_contour_distance(c, truth.polygon));
       t_peer += peer[id]["seconds"].get<double>(), ++n_peer;
     }
     for (auto& r : rvs) {
@@ -290,12 +350,7 @@ int main() {
       const std::string img = r.name == "0022->0023" ? "0023" : r.name;
       if (!peer.contains(id)) continue;
       const auto c = polygon_of(peer[id]["contour"]);
-      r.peer = test::dice(
-          c,
-          [&](double x, double y) {
-            return inside_polygon(experts[img], {x, y});
-          },
-          rvim[img].image.width, rvim[img].image.height);
+      r.peer = test::dice_polygons(c, experts[img], rvim[img].image.width, rvim[img].image.height);
       t_peer += peer[id]["seconds"].get<double>(), ++n_peer;
     }
   } else {
@@ -305,9 +360,10 @@ int main() {
 
   // ---- report
   std::printf(
-      "\n== unenhanced phantom, LV endocardium, %zu scored slice-phases (8 mm slab inside the "
-      "blood pool)\n",
-      scored.size());
+      "\n== unenhanced phantom, LV endocardium, %zu slice-phases the blood pool is on (it fills "
+      "half the 8 mm slab; truth: the slab's partial-volume region); %d spurious contours "
+      "where it is not\n",
+      scored.size(), spurious);
   std::printf("%-44s %8s %8s %10s %10s %6s\n", "", "Dice min", "mean", "MCD max px", "mean px",
               "n");
   std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d (missed %d)\n",

@@ -137,7 +137,7 @@ class SnakeImage {
 
 struct SnakeWeights {
   double region = 1.0;       // weight of E_region (E_region is in normalised intensity, 0..1)
-  double flux = 2.0;         // pixels: multiplies E_flux (normalised intensity / pixel)
+  double flux = 6.0;         // pixels: multiplies E_flux (normalised intensity / pixel)
   double regularity = 0.2;   // weight of E_reg (dimensionless)
   double constraint = 1.0;   // per pixel^2 of mean squared constraint violation
   double band_width_px = 4;  // width of the outside band of the region term (pixels)

@@ -28,7 +28,7 @@ NodeDecl declare_snake_params(NodeDecl&& d) {
                              "intensity inside the curve and in a band outside it (intensities "
                              "normalised to 0..1 by the 1st and 99th percentiles of the slice)")
                  .range(0, 100))
-      .param(ParamDecl::real("flux_weight", 2.0,
+      .param(ParamDecl::real("flux_weight", 6.0,
                              "weight of the gradient-flux term (the mean normal derivative of the "
                              "smoothed normalised image along the curve, per pixel); unit: pixels")
                  .range(0, 100)

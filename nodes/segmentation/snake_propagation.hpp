@@ -46,7 +46,11 @@ namespace cathflow::snake {
 struct SnakeParams {
   int control_points = 16;
   double region_weight = 1.0;
-  double flux_weight = 2.0;  // px
+  // px. 6 rather than 2: on partial-volume slabs (apex, base) the intensity ramp is wide and
+  // the region term alone settles outside its middle; a stronger edge term holds the contour
+  // where the blood fills half the slab (phantom: worst Dice 0.945 -> 0.959; RVSC p09 0020
+  // 0.950 -> 0.953, 0022 -> 0023 0.930 -> 0.945; bench/snakes --set=flux_weight=...).
+  double flux_weight = 6.0;
   double regularity_weight = 0.2;
   double constraint_weight = 1.0;  // 1/px^2
   double band_width_mm = 4.0;

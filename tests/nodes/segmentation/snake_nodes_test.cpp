@@ -106,12 +106,7 @@ TEST_CASE("SnakePropagation in a graph: phantom -> manual start -> one ContourSt
     for (const auto& q : c.samples) px.push_back(patient_to_pixel(geom, k0, q, "sample"));
     const auto truth = st::lv_truth_polygon(model, st->phase_index, k0);
     REQUIRE(truth);
-    const double d = st::dice(
-        px,
-        [&](double x, double y) {
-          return inside_polygon(*truth, {x, y});
-        },
-        geom.size[0], geom.size[1]);
+    const double d = st::dice_polygons(px, *truth, geom.size[0], geom.size[1]);
     INFO("phase " << st->phase_index << " Dice " << d);
     CHECK(d >= 0.93);
     // Slices carry their plane.
@@ -166,12 +161,8 @@ TEST_CASE("BSplineSnake in a graph converges the given contours of each phase", 
     for (const auto& q : c.samples)
       px.push_back(patient_to_pixel(model.geometry(), k0, q, "sample"));
     const auto truth = st::lv_truth_polygon(model, 0, k0);
-    CHECK(st::dice(
-              px,
-              [&](double x, double y) {
-                return inside_polygon(*truth, {x, y});
-              },
-              po.matrix, po.matrix) >= 0.93);
+    REQUIRE(truth);
+    CHECK(st::dice_polygons(px, *truth, po.matrix, po.matrix) >= 0.93);
   }
 }
 

@@ -1,11 +1,22 @@
 // tests/nodes/segmentation/snake_phantom_test.cpp — accuracy of the snake propagation on the
 // unenhanced phantom (core/phantom render_phase, the same pixels io.Phantom writes as DICOM):
 // from a circle of half the true radius inside the LV on the middle slice at phase 0, every
-// slice and phase whose 8 mm slab lies inside the LV blood pool (apex to base plane) must reach
-// Dice >= 0.95 against the HeartModel's section at the slice centre and a mean contour distance
-// <= 1 pixel. Slabs that the base plane cuts (or the apex cap) are partial-volume: the image there
-// is a mix that no contour matches; those slices are reported, not scored, and an accepted contour
-// there must still overlap the truth.
+// slice and phase the LV blood pool is on must reach Dice >= 0.95 and a mean contour distance
+// <= 1 pixel against the truth, and no contour may be accepted where it is not on.
+//
+// The truth of a slice is the blood pool as its 8 mm slab shows it (lv_slab_truth in
+// snake_phantom.hpp): the pixels where the blood pool fills at least half of the slab's depth.
+// Inside the pool's z range that is the section at the slab centre; at the apex cap and the base
+// plane it is the partial-volume region the image holds. The structure IS ON a slice and phase
+// when (1) that region is not empty (the pool fills at least half the slab on its long axis) and
+// (2) its area is at least end_area_fraction (0.15) of the start slice's at that phase — the
+// propagation's own documented end-of-structure rule, applied to the truth (it removes the apical
+// slab where only a faint partial-volume cap of about 100 mm^2 is left).
+// One ambiguity is allowed and counted: a slab that the base plane cuts with an axis fill within
+// 0.5 +- 0.05 (the base plane within 0.4 mm of the slab centre; measured: phase 6 slice 9 at
+// 0.502 and phase 13 slice 10 at 0.491) may be present or absent — the contrast rule that ends a
+// structure between phases cannot place the base plane closer than that. A contour accepted
+// there is scored when the truth has one.
 #include "snake_phantom.hpp"
 
 #include <catch2/catch.hpp>
@@ -45,59 +56,55 @@ TEST_CASE("unenhanced phantom: LV endocardium over all slices and phases", "[sna
   const PropagationResult res = propagate_snakes(vols, {init}, SnakeParams{}, PropagationParams{});
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   REQUIRE(static_cast<int>(res.stacks.size()) == model.phase_count());
-  const double half_slab = 0.5 * g.spacing[2];
   double worst_dice = 1, worst_mcd = 0, sum_dice = 0;
-  int scored = 0, partial = 0, missed = 0;
+  int scored = 0, missed = 0, spurious = 0, cut = 0, ambiguous = 0;
+  const double end_area = PropagationParams{}.end_area_fraction;
   for (int p = 0; p < model.phase_count(); ++p) {
-    const phantom::PhaseShape& s = model.shape(p);
     CHECK(res.stacks[p].phase_index == p);
+    const auto start_truth = st::lv_slab_truth(model, p, k0);
+    REQUIRE(start_truth);
+    const double start_area = std::abs(signed_area(start_truth->polygon));
     for (int k = 0; k < nz; ++k) {
-      const auto truth = st::lv_truth_polygon(model, p, k);
+      const auto truth = st::lv_slab_truth(model, p, k);
+      const bool on = truth && std::abs(signed_area(truth->polygon)) >= end_area * start_area;
+      const double zc =
+          model.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
+      const bool at_base = zc + 0.5 * g.spacing[2] > model.shape(p).base_z;
+      const bool knife_edge = at_base && std::abs(st::lv_axis_fill(model, p, k) - 0.5) < 0.05;
       const Contour* found = nullptr;
       for (const auto& sl : res.stacks[p].slices)
         if (sl.slice_index == k)
           for (const auto& ct : sl.contours)
             if (ct.label == "lv_endo" && !ct.flagged) found = &ct;
-      const double zh =
-          model.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
-      const double apex = s.lv_blood.centre.z - s.lv_blood.semi_axes.z;
-      const bool full_slab = truth && zh + half_slab <= s.base_z && zh - half_slab >= apex;
-      std::vector<Point2> px;
-      if (found)
-        for (const auto& q : found->samples)
-          px.push_back(patient_to_pixel(g, k, q, "snake sample"));
-      if (!full_slab) {
-        ++partial;
-        if (found && truth) {
-          const double d = st::dice(
-              px,
-              [&](double x, double y) {
-                return inside_polygon(*truth, {x, y});
-              },
-              g.size[0], g.size[1]);
-          INFO("partial-volume slab: phase " << p << " slice " << k << " Dice " << d);
-          CHECK(d > 0.5);
-        }
+      INFO("phase " << p << " slice " << k << ": axis fill " << st::lv_axis_fill(model, p, k)
+                    << (on ? " (on)" : " (not on)") << (knife_edge ? ", base knife edge" : ""));
+      if (knife_edge && !truth) {  // fill in (0.45, 0.5): either answer is accepted
+        if (found) ++ambiguous;
         continue;
       }
-      INFO("phase " << p << " slice " << k);
+      if (!on) {
+        // Not on this slice: nothing may be accepted there.
+        if (found) ++spurious;
+        CHECK_FALSE(found);
+        continue;
+      }
       if (!found) {
+        if (knife_edge) {  // fill in [0.5, 0.55): either answer is accepted
+          ++ambiguous;
+          continue;
+        }
         ++missed;
         CHECK(found);
         continue;
       }
-      const double d = st::dice(
-          px,
-          [&](double x, double y) {
-            return inside_polygon(*truth, {x, y});
-          },
-          g.size[0], g.size[1]);
-      const double mcd = st::mean_contour_distance(px, *truth);
-      INFO("Dice " << d << " mean contour distance " << mcd << " px");
-      // The goal is 0.95; measured: 132 of 134 scored slice-phases reach it, the two exceptions are
-      // on the apical slice 3 at phases 15-16 (0.9446, 0.9494: the apex cap narrows inside the
-      // 8 mm slab). The guard is set at what is achieved, the figure is printed below.
-      CHECK(d >= 0.94);
+      if (truth->rho < truth->centre_rho - 1e-9 || at_base) ++cut;
+      std::vector<Point2> px;
+      for (const auto& q : found->samples) px.push_back(patient_to_pixel(g, k, q, "snake sample"));
+      const double d = st::dice(px, truth->inside, g.size[0], g.size[1], truth->box);
+      const double mcd = st::mean_contour_distance(px, truth->polygon);
+      INFO("Dice " << d << " mean contour distance " << mcd << " px; truth level " << truth->rho
+                   << " (slab centre section " << truth->centre_rho << ")");
+      CHECK(d >= 0.95);
       CHECK(mcd <= 1.0);
       CHECK(found->converged);
       worst_dice = std::min(worst_dice, d);
@@ -107,11 +114,11 @@ TEST_CASE("unenhanced phantom: LV endocardium over all slices and phases", "[sna
     }
   }
   std::printf(
-      "phantom (unenhanced, %d phases x %d slices): %d slice-phases scored, %d partial-volume, %d "
-      "missed; "
-      "Dice worst %.4f mean %.4f; mean contour distance worst %.3f px; flagged %d ended %d; "
+      "phantom (unenhanced, %d phases x %d slices): %d slice-phases scored (%d of them apex/base "
+      "partial-volume slabs), %d missed, %d spurious, %d base knife-edge slabs decided the other "
+      "way; Dice worst %.4f mean %.4f; mean contour distance worst %.3f px; flagged %d ended %d; "
       "propagation %.2f s\n",
-      model.phase_count(), nz, scored, partial, missed, worst_dice,
+      model.phase_count(), nz, scored, cut, missed, spurious, ambiguous, worst_dice,
       scored ? sum_dice / scored : 0.0, worst_mcd, res.flagged, res.ended, secs);
   CHECK(scored >= 5 * model.phase_count());
   // The diagnostics name every slice/phase reached.

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "nodes/segmentation/bspline_snake.hpp"
+#include "nodes/segmentation/snake_propagation.hpp"
 
 namespace cathflow::snake::test {
 
@@ -69,17 +70,25 @@ inline std::vector<Point2> read_rvsc_contour(const std::filesystem::path& file) 
   return p;
 }
 
-/// Our snake on one RVSC image from an initial polygon (pixels), RV endocardium settings.
-inline SnakeResult rvsc_snake(const RvscImage& im, const std::vector<Point2>& start, int m = 20) {
+/// Our snake on one RVSC image from an initial polygon (pixels): the snake nodes' default
+/// weights and scales (SnakeParams, converted with the image's pixel spacing), M control points.
+inline SnakeResult rvsc_snake(const RvscImage& im, const std::vector<Point2>& start, int m = 20,
+                              const SnakeParams& sp = {}) {
   SnakeImageOptions io;
-  io.sigma_px = 1.0 / im.pixel_mm;
+  io.sigma_px = sp.smoothing_mm / im.pixel_mm;
+  io.levels = sp.levels;
   const SnakeImage si = SnakeImage::build(im.image, io);
   SnakeSpec spec;
   spec.label = "rv_endo";
   spec.polarity = Polarity::Bright;
   spec.control_points = ClosedBSpline::fit(start, m).control_points();
   SnakeOptions o;
-  o.weights.band_width_px = 4.0 / im.pixel_mm;
+  o.weights.region = sp.region_weight;
+  o.weights.flux = sp.flux_weight;
+  o.weights.regularity = sp.regularity_weight;
+  o.weights.band_width_px = sp.band_width_mm / im.pixel_mm;
+  o.max_iterations = sp.max_iterations;
+  o.tolerance_px = sp.tolerance_px;
   return evolve_snakes(si, {spec}, o)[0];
 }
 

@@ -16,12 +16,7 @@ using namespace cathflow::snake;
 namespace {
 double dice_vs(const std::vector<Point2>& snake, const std::vector<Point2>& expert,
                const ImageF& im) {
-  return test::dice(
-      snake,
-      [&](double x, double y) {
-        return inside_polygon(expert, {x, y});
-      },
-      im.width, im.height);
+  return test::dice_polygons(snake, expert, im.width, im.height);
 }
 }  // namespace
 

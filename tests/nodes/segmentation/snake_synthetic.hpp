@@ -4,6 +4,7 @@
 // distance) computed against an exact inside test.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -65,21 +66,90 @@ inline ImageF synthetic_slice(const Ellipse& e, const SyntheticOptions& o = {}) 
   return im;
 }
 
-/// Dice between a polygon and an exact inside test, on a 4x4 supersampled grid.
+/// Axis-aligned bounding box (pixels).
+struct Box {
+  double x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+  bool empty() const { return x1 < x0 || y1 < y0; }
+};
+inline Box bbox(const std::vector<Point2>& p) {
+  Box b;
+  if (p.empty()) return b;
+  b = {p[0].x, p[0].y, p[0].x, p[0].y};
+  for (const auto& q : p) {
+    b.x0 = std::min(b.x0, q.x), b.x1 = std::max(b.x1, q.x);
+    b.y0 = std::min(b.y0, q.y), b.y1 = std::max(b.y1, q.y);
+  }
+  return b;
+}
+inline Box box_union(const Box& a, const Box& b) {
+  if (a.empty()) return b;
+  if (b.empty()) return a;
+  return {std::min(a.x0, b.x0), std::min(a.y0, b.y0), std::max(a.x1, b.x1), std::max(a.y1, b.y1)};
+}
+
+/// Even-odd crossings of a closed polygon's edges with the line at height y, sorted: a point
+/// (x, y) is inside (same rule as inside_polygon) when x lies in [xs[2i], xs[2i+1]).
+inline void row_crossings(const std::vector<Point2>& p, double y, std::vector<double>& xs) {
+  xs.clear();
+  const std::size_t n = p.size();
+  for (std::size_t i = 0, j = n - 1; i < n; j = i++)
+    if ((p[i].y > y) != (p[j].y > y))
+      xs.push_back((p[j].x - p[i].x) * (y - p[i].y) / (p[j].y - p[i].y) + p[i].x);
+  std::sort(xs.begin(), xs.end());
+}
+
+/// Dice between a polygon and an exact inside test, on a 4x4 supersampled pixel grid (samples at
+/// i - 0.375 + 0.25 s). The polygon is rasterised by scanline; `truth` is called only inside
+/// `truth_box` (it must be false outside it), or on the whole image when the box is empty.
 inline double dice(const std::vector<Point2>& poly,
-                   const std::function<bool(double, double)>& truth, int width, int height) {
+                   const std::function<bool(double, double)>& truth, int width, int height,
+                   Box truth_box = {}) {
+  // Samples s = 0 .. 4 * size - 1 at coordinate 0.25 s - 0.375.
+  Box region = truth_box.empty() ? Box{-1, -1, double(width), double(height)}
+                                 : box_union(bbox(poly), truth_box);
+  auto first = [](double v, int n) {
+    return std::clamp(static_cast<int>(std::ceil((v + 0.375) / 0.25)), 0, 4 * n);
+  };
+  auto last = [](double v, int n) {
+    return std::clamp(static_cast<int>(std::floor((v + 0.375) / 0.25)), -1, 4 * n - 1);
+  };
+  const int sx0 = first(region.x0, width), sx1 = last(region.x1, width);
+  const int sy0 = first(region.y0, height), sy1 = last(region.y1, height);
   double inter = 0, a = 0, b = 0;
-  for (int j = 0; j < height; ++j)
-    for (int i = 0; i < width; ++i)
-      for (int sj = 0; sj < 4; ++sj)
-        for (int si = 0; si < 4; ++si) {
-          const double x = i - 0.375 + 0.25 * si, y = j - 0.375 + 0.25 * sj;
-          const bool p = inside_polygon(poly, {x, y}), t = truth(x, y);
-          inter += p && t;
-          a += p;
-          b += t;
-        }
+  std::vector<double> xs;
+  for (int sy = sy0; sy <= sy1; ++sy) {
+    const double y = 0.25 * sy - 0.375;
+    row_crossings(poly, y, xs);
+    std::size_t c = 0;  // crossings at or left of x
+    for (int sx = sx0; sx <= sx1; ++sx) {
+      const double x = 0.25 * sx - 0.375;
+      while (c < xs.size() && xs[c] <= x) ++c;
+      const bool p = (c % 2) == 1, t = truth(x, y);
+      inter += p && t;
+      a += p;
+      b += t;
+    }
+  }
   return a + b > 0 ? 2 * inter / (a + b) : 1.0;
+}
+
+/// Dice between two polygons (the second is the truth), as dice() above.
+inline double dice_polygons(const std::vector<Point2>& poly, const std::vector<Point2>& truth,
+                            int width, int height) {
+  // The truth polygon rasterised row by row, cached for the row being scanned.
+  double row_y = std::nan("");
+  std::vector<double> txs;
+  return dice(
+      poly,
+      [&](double x, double y) {
+        if (!(y == row_y)) {
+          row_crossings(truth, y, txs);
+          row_y = y;
+        }
+        const auto c = std::upper_bound(txs.begin(), txs.end(), x) - txs.begin();
+        return (c % 2) == 1;
+      },
+      width, height, bbox(truth));
 }
 
 /// Symmetric mean distance between two closed polygons (pixels), point-to-segment.
