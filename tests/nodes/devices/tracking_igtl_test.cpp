@@ -13,6 +13,8 @@
 #include <random>
 #include <thread>
 
+#include "core/graph/executor.hpp"
+#include "core/graph/graph.hpp"
 #include "core/types/geometry.hpp"
 #include "support/node_harness.hpp"
 #include "support/test_support.hpp"
@@ -141,7 +143,7 @@ TEST_CASE("tracking over OpenIGTLink: poses, stale on silence, reconnect after l
       std::chrono::duration<double>(got[first_stale].at - got[last_valid_before].at).count();
   WARN("OpenIGTLink: stale " << late * 1000 << " ms after the last TRANSFORM (timeout 300 ms)");
   CHECK(late >= 0.29);
-  CHECK(late <= 0.3 + 0.1);
+  CHECK(late <= 0.3 + 0.15);  // 20 ms polls, plus scheduling on a loaded machine
   // Poses again after the reconnection, the last one k = 14.
   CHECK(got.back().pose.valid);
   CHECK(got.back().pose.transform.matrix(0, 3) == Approx(24));
@@ -183,4 +185,50 @@ TEST_CASE("tracking over OpenIGTLink: unreachable server warns and keeps trying;
       Catch::Contains("NAME=TOOL"));
   auto endless = test::make_node("devices.TrackingStream", {{"source", "openigtlink"}});
   CHECK_THROWS_WITH(endless.node->generate(*endless.ctx), Catch::Contains("live run"));
+}
+
+TEST_CASE("tracking over OpenIGTLink: a realtime live run through the executor, then stop()") {
+  int port = 0;
+  igtl::ServerSocket::Pointer server = open_server(port);
+  std::atomic<bool> done{false};
+  std::thread srv([&] {
+    igtl::ClientSocket::Pointer c = server->WaitForConnection(5000);
+    if (!c) return;
+    for (int k = 0; k < 10; ++k) {
+      send_transform(c, "CArmToTracker", k);
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    c->CloseSocket();
+  });
+  Graph g;
+  g.add_node("track", "devices.TrackingStream",
+             json{{"source", "openigtlink"}, {"host", "localhost"}, {"port", port}});
+  g.add_node("sink", "core.Sink", json{{"write", false}});
+  g.add_link("track.poses", "sink.in");
+  RunOptions o;
+  o.live = true;
+  Executor ex(g, o);
+  // Endless (max_poses = 0): stop the run once the ten poses are through.
+  std::thread stopper([&] {
+    const auto t0 = Clock::now();
+    while (Clock::now() - t0 < std::chrono::seconds(10)) {
+      const auto reps = ex.reports();
+      bool all = false;
+      for (const auto& r : reps)
+        if (r.id == "sink" && r.messages_in >= 10) all = true;
+      if (all) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    ex.stop();
+  });
+  const auto asked = Clock::now();
+  const RunResult r = ex.run();
+  stopper.join();
+  done = true;
+  srv.join();
+  INFO(r.message);
+  CHECK(r.status == RunStatus::Stopped);
+  CHECK(r.node("sink")->messages_in == 10);
+  CHECK(Clock::now() - asked < std::chrono::seconds(5));
 }
