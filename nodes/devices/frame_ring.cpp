@@ -231,7 +231,9 @@ FrameRingReader::~FrameRingReader() {
 }
 
 double FrameRingReader::producer_silence_ms() const {
-  return static_cast<double>(monotonic_ns() - hdr_->heartbeat_ns.load(std::memory_order_acquire)) *
+  // In double: a corrupt or foreign heartbeat (any int64) must not overflow the subtraction.
+  return (static_cast<double>(monotonic_ns()) -
+          static_cast<double>(hdr_->heartbeat_ns.load(std::memory_order_acquire))) *
          1e-6;
 }
 

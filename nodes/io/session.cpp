@@ -366,7 +366,9 @@ json SessionIndex::to_json() const {
 }
 
 SessionIndex SessionIndex::from_json(const json& j) {
-  if (!j.is_object() || j.value("format", "") != "cathflow-session")
+  // Checked without json::value(), which throws json::type_error when "format" is not a string.
+  if (!j.is_object() || !j.contains("format") || !j["format"].is_string() ||
+      j["format"].get<std::string>() != "cathflow-session")
     throw std::runtime_error("format: expected \"cathflow-session\"");
   if (!j.contains("streams") || !j["streams"].is_object())
     throw std::runtime_error("streams: expected an object");
