@@ -37,7 +37,7 @@ foreach(folder io segmentation meshing registration devices render report)
   endif()
 endforeach()
 # Tests of the saved graphs, the CLI tools and the editor: tests/<folder>/*_test.cpp.
-foreach(extra graphs apps editor)
+foreach(extra graphs apps editor reliability)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${extra})
     set(CATHFLOW_TEST_LIBS "")
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${extra}/deps.cmake)

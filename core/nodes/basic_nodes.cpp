@@ -198,6 +198,9 @@ void SinkNode::finish(Context& ctx) {
   if (!write_ || ctx.out_dir().empty()) return;
   std::string text = csv_ ? "seq,timestamp_ns,set_index,set_size,type,source,value\n" : "";
   std::lock_guard lock(mutex_);
+  // A run cancelled (a node failed, or a stop) before anything reached the sink leaves no file:
+  // an empty record list would look like a result.
+  if (records_.empty() && ctx.stop_requested()) return;
   for (const auto& r : records_) {
     if (csv_) {
       text += std::to_string(r.seq) + "," + std::to_string(r.timestamp_ns) + "," +

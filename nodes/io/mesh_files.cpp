@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -270,11 +271,15 @@ void write_mesh(const fs::path& file, const Mesh& mesh, bool binary) {
       throw std::runtime_error("cannot write mesh " + file.string() + ": " + e.what());
     }
   }
+  errno = 0;
   try {
     ok = detail::cgal_write(tmp.string(), mesh, binary);
   } catch (const std::exception& e) {
     why = e.what();
   }
+  // The stream only says it failed; the system's reason (disk full, file too large, read-only
+  // folder) is in errno.
+  if (!ok && why.empty() && errno != 0) why = std::strerror(errno);
   if (ok) {
     fs::rename(tmp, file, ec);
     if (!ec) return;
