@@ -262,59 +262,92 @@ std::array<double, 5> XraySimulator::chords_mm(const RayGeometry& g, int phase, 
 namespace {
 // Attenuation of the catheter at pixels near its projection, accumulated into `acc` (row-major,
 // width x height): wire chords (min distance over segments) plus the tip sphere.
-void draw_catheter(const XraySimConfig& c, const Projection& p, const RayGeometry& g,
-                   const std::vector<Vec3>& wire, const Vec3& tip, std::vector<float>& acc) {
-  const int w = p.width, hgt = p.height;
-  std::vector<float> rho(acc.size(), std::numeric_limits<float>::infinity());
-  int x_lo = w, x_hi = -1, y_lo = hgt, y_hi = -1;
+// The catheter's attenuation over the bounding box of its projection (the rest is zero).
+struct CatheterMap {
+  int x0 = 0, y0 = 0, w = 0, h = 0;
+  std::vector<float> a;
+  float at(int x, int y) const {
+    x -= x0, y -= y0;
+    return (x >= 0 && y >= 0 && x < w && y < h) ? a[static_cast<std::size_t>(y) * w + x] : 0.f;
+  }
+};
+
+// Wire chords (nearest axis distance over all segments) plus the tip sphere.
+CatheterMap draw_catheter(const XraySimConfig& c, const Projection& p, const RayGeometry& g,
+                          const std::vector<Vec3>& wire, const Vec3& tip) {
+  struct Seg {
+    std::array<double, 2> a, b;
+    double k0, k1;
+    int xa, xb, ya, yb;
+  };
+  std::vector<Seg> segs;
+  CatheterMap m;
+  int x_lo = p.width, x_hi = -1, y_lo = p.height, y_hi = -1;
   for (std::size_t i = 0; i + 1 < wire.size(); ++i) {
     double w0 = 0, w1 = 0;
-    const auto a = p.project(wire[i], &w0);
-    const auto b = p.project(wire[i + 1], &w1);
-    if (w0 <= 0 || w1 <= 0) continue;                           // behind the source
-    const double k0 = w0 * g.mm_per_px, k1 = w1 * g.mm_per_px;  // mm per pixel at each end
-    const double reach = c.catheter_radius_mm / std::min(k0, k1) + 1;
-    const int xa = std::max(0, static_cast<int>(std::floor(std::min(a[0], b[0]) - reach)));
-    const int xb = std::min(w - 1, static_cast<int>(std::ceil(std::max(a[0], b[0]) + reach)));
-    const int ya = std::max(0, static_cast<int>(std::floor(std::min(a[1], b[1]) - reach)));
-    const int yb = std::min(hgt - 1, static_cast<int>(std::ceil(std::max(a[1], b[1]) + reach)));
-    if (xa > xb || ya > yb) continue;
-    x_lo = std::min(x_lo, xa), x_hi = std::max(x_hi, xb), y_lo = std::min(y_lo, ya),
-    y_hi = std::max(y_hi, yb);
-    const double ex = b[0] - a[0], ey = b[1] - a[1], l2 = ex * ex + ey * ey;
-    for (int y = ya; y <= yb; ++y)
-      for (int x = xa; x <= xb; ++x) {
-        double t = l2 > 0 ? ((x - a[0]) * ex + (y - a[1]) * ey) / l2 : 0;
+    Seg s;
+    s.a = p.project(wire[i], &w0);
+    s.b = p.project(wire[i + 1], &w1);
+    if (w0 <= 0 || w1 <= 0) continue;                  // behind the source
+    s.k0 = w0 * g.mm_per_px, s.k1 = w1 * g.mm_per_px;  // mm per pixel at each end
+    const double reach = c.catheter_radius_mm / std::min(s.k0, s.k1) + 1;
+    s.xa = std::max(0, static_cast<int>(std::floor(std::min(s.a[0], s.b[0]) - reach)));
+    s.xb = std::min(p.width - 1, static_cast<int>(std::ceil(std::max(s.a[0], s.b[0]) + reach)));
+    s.ya = std::max(0, static_cast<int>(std::floor(std::min(s.a[1], s.b[1]) - reach)));
+    s.yb = std::min(p.height - 1, static_cast<int>(std::ceil(std::max(s.a[1], s.b[1]) + reach)));
+    if (s.xa > s.xb || s.ya > s.yb) continue;
+    x_lo = std::min(x_lo, s.xa), x_hi = std::max(x_hi, s.xb), y_lo = std::min(y_lo, s.ya),
+    y_hi = std::max(y_hi, s.yb);
+    segs.push_back(s);
+  }
+  double wt = 0;
+  const auto tp = p.project(tip, &wt);
+  const double kt = wt * g.mm_per_px;
+  const bool tip_on = c.tip_radius_mm > 0 && wt > 0;
+  int tx0 = 0, tx1 = -1, ty0 = 0, ty1 = -1;
+  if (tip_on) {
+    const double reach = c.tip_radius_mm / kt + 1;
+    tx0 = std::max(0, static_cast<int>(std::floor(tp[0] - reach)));
+    tx1 = std::min(p.width - 1, static_cast<int>(std::ceil(tp[0] + reach)));
+    ty0 = std::max(0, static_cast<int>(std::floor(tp[1] - reach)));
+    ty1 = std::min(p.height - 1, static_cast<int>(std::ceil(tp[1] + reach)));
+    if (tx0 <= tx1 && ty0 <= ty1)
+      x_lo = std::min(x_lo, tx0), x_hi = std::max(x_hi, tx1), y_lo = std::min(y_lo, ty0),
+      y_hi = std::max(y_hi, ty1);
+  }
+  if (x_lo > x_hi || y_lo > y_hi) return m;
+  m.x0 = x_lo, m.y0 = y_lo, m.w = x_hi - x_lo + 1, m.h = y_hi - y_lo + 1;
+  const std::size_t n = static_cast<std::size_t>(m.w) * m.h;
+  std::vector<float> rho(n, std::numeric_limits<float>::infinity());
+  for (const Seg& s : segs) {
+    const double ex = s.b[0] - s.a[0], ey = s.b[1] - s.a[1], l2 = ex * ex + ey * ey;
+    for (int y = s.ya; y <= s.yb; ++y)
+      for (int x = s.xa; x <= s.xb; ++x) {
+        double t = l2 > 0 ? ((x - s.a[0]) * ex + (y - s.a[1]) * ey) / l2 : 0;
         t = std::clamp(t, 0.0, 1.0);
-        const double px = a[0] + t * ex - x, py = a[1] + t * ey - y;
-        const double r_mm = std::sqrt(px * px + py * py) * (k0 + t * (k1 - k0));
-        float& slot = rho[static_cast<std::size_t>(y) * w + x];
+        const double px = s.a[0] + t * ex - x, py = s.a[1] + t * ey - y;
+        const double r_mm = std::sqrt(px * px + py * py) * (s.k0 + t * (s.k1 - s.k0));
+        float& slot = rho[static_cast<std::size_t>(y - m.y0) * m.w + (x - m.x0)];
         slot = std::min(slot, static_cast<float>(r_mm));
       }
   }
+  m.a.assign(n, 0.f);
   const double r2 = c.catheter_radius_mm * c.catheter_radius_mm;
-  for (int y = y_lo; y <= y_hi; ++y)
-    for (int x = x_lo; x <= x_hi; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y) * w + x;
-      const double r = rho[i];
-      if (r < c.catheter_radius_mm)
-        acc[i] += static_cast<float>(c.catheter_mu_per_mm * 2 * std::sqrt(r2 - r * r));
-    }
-  if (c.tip_radius_mm <= 0) return;
-  double wt = 0;
-  const auto tp = p.project(tip, &wt);
-  if (wt <= 0) return;
-  const double k = wt * g.mm_per_px, reach = c.tip_radius_mm / k + 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double r = rho[i];
+    if (r < c.catheter_radius_mm)
+      m.a[i] = static_cast<float>(c.catheter_mu_per_mm * 2 * std::sqrt(r2 - r * r));
+  }
+  if (!tip_on) return m;
   const double rt2 = c.tip_radius_mm * c.tip_radius_mm;
-  for (int y = std::max(0, static_cast<int>(tp[1] - reach));
-       y <= std::min(hgt - 1, static_cast<int>(tp[1] + reach)); ++y)
-    for (int x = std::max(0, static_cast<int>(tp[0] - reach));
-         x <= std::min(w - 1, static_cast<int>(tp[0] + reach)); ++x) {
-      const double dx = (x - tp[0]) * k, dy = (y - tp[1]) * k, r2t = dx * dx + dy * dy;
+  for (int y = ty0; y <= ty1; ++y)
+    for (int x = tx0; x <= tx1; ++x) {
+      const double dx = (x - tp[0]) * kt, dy = (y - tp[1]) * kt, r2t = dx * dx + dy * dy;
       if (r2t < rt2)
-        acc[static_cast<std::size_t>(y) * w + x] +=
+        m.a[static_cast<std::size_t>(y - m.y0) * m.w + (x - m.x0)] +=
             static_cast<float>(c.tip_mu_per_mm * 2 * std::sqrt(rt2 - r2t));
     }
+  return m;
 }
 }  // namespace
 
@@ -326,11 +359,8 @@ double XraySimulator::line_integral(const Projection& p, int phase, double u, do
              cfg_.myocardium_contrast_per_mm * (l[2] + l[4]);
   if (with_catheter && cfg_.catheter) {
     const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
-    if (x >= 0 && y >= 0 && x < p.width && y < p.height) {
-      std::vector<float> acc(static_cast<std::size_t>(p.width) * p.height, 0.f);
-      draw_catheter(cfg_, p, g, wire_at(t_s), tip_at(t_s), acc);
-      a += acc[static_cast<std::size_t>(y) * p.width + x];
-    }
+    if (x >= 0 && y >= 0 && x < p.width && y < p.height)
+      a += draw_catheter(cfg_, p, g, wire_at(t_s), tip_at(t_s)).at(x, y);
   }
   return a;
 }
@@ -351,17 +381,21 @@ struct Xoshiro {
   double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }  // [0, 1)
 };
 // Standard normal deviates in pairs (Box–Muller).
+// Single precision: the deviates scale a noise term of a few per cent, far above float rounding.
 struct Normal {
   Xoshiro& g;
-  double spare = 0;
+  float spare = 0;
   bool has = false;
-  double operator()() {
+  float operator()() {
     if (has) {
       has = false;
       return spare;
     }
-    const double u1 = 1.0 - g.uniform(), u2 = g.uniform();
-    const double r = std::sqrt(-2.0 * std::log(u1)), a = 2 * 3.14159265358979323846 * u2;
+    const std::uint64_t b = g.next();
+    // Two 24-bit uniforms from one draw; u1 in (0, 1].
+    const float u1 = (static_cast<float>(b >> 40) + 1.0f) * 0x1.0p-24f;
+    const float u2 = static_cast<float>((b >> 16) & 0xFFFFFF) * 0x1.0p-24f;
+    const float r = std::sqrt(-2.0f * std::log(u1)), a = 6.28318530717958647692f * u2;
     spare = r * std::sin(a);
     has = true;
     return r * std::cos(a);
@@ -475,12 +509,9 @@ XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
   const int w = p.width, h = p.height;
   const std::size_t n = static_cast<std::size_t>(w) * h;
   const auto anatomy = anatomy_map(p, phase);
-  std::vector<float> cath;
+  CatheterMap cath;
   const Vec3 tip = tip_at(t_s);
-  if (cfg_.catheter) {
-    cath.assign(n, 0.f);
-    draw_catheter(cfg_, p, g, wire_at(t_s), tip, cath);
-  }
+  if (cfg_.catheter) cath = draw_catheter(cfg_, p, g, wire_at(t_s), tip);
 
   XrayFrame f;
   f.width = w;
@@ -496,16 +527,17 @@ XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
       Xoshiro rng(frame_seed + static_cast<std::uint64_t>(y));
       Normal normal{rng};
       const std::size_t row = static_cast<std::size_t>(y) * w;
+      const bool cath_row = y >= cath.y0 && y < cath.y0 + cath.h;
       for (int x = 0; x < w; ++x) {
         const std::size_t i = row + x;
-        const double a = (*anatomy)[i] + (cath.empty() ? 0.f : cath[i]);
+        const double a = (*anatomy)[i] + (cath_row ? cath.at(x, y) : 0.f);
         double measured = a;
         if (cfg_.noise) {
           // Photon count N ~ Poisson(lambda), Gaussian with the same mean and variance above 64.
-          const double lambda = n0 * std::exp(-a);
-          const double count = lambda > 64 ? lambda + std::sqrt(lambda) * normal()
-                                           : static_cast<double>(poisson_small(lambda, rng));
-          measured = log_n0 - std::log(std::max(count, 0.5));
+          const float lambda = static_cast<float>(n0) * std::exp(-static_cast<float>(a));
+          const float count = lambda > 64 ? lambda + std::sqrt(lambda) * normal()
+                                          : static_cast<float>(poisson_small(lambda, rng));
+          measured = log_n0 - std::log(std::max(count, 0.5f));
         }
         const double val = std::clamp((measured - cfg_.window_min) * scale, 0.0, maxv);
         f.pixels[i] = static_cast<std::uint16_t>(val + 0.5);

@@ -35,7 +35,7 @@ class XraySynthetic final : public Node {
         "catheter tip (3-D and projected) and timing come out on `true_phase`, `tip` and "
         "`truth`, with the frame's timestamp and sequence number. The anatomy's noise-free "
         "line integrals are computed once per phase and projection and kept (one float per "
-        "detector pixel and phase, at most 512 MB); a 1024 x 1024 frame then takes ~55 ms of "
+        "detector pixel and phase, at most 512 MB); a 1024 x 1024 frame then takes ~20 ms of "
         "CPU (noise, catheter), spread over the run's threads. The phantom params (`phases`, "
         "`oblique`, `series_heart_rate_bpm`) must match the io.Phantom of the mesh series.");
     std::move(d)
