@@ -7,6 +7,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -39,7 +40,11 @@ class VideoCapture final : public Node {
                "are stamped with the run clock when grabbed (live runs) or index / FPS (batch). "
                "End of file: an info and the stream ends. A device that stops delivering "
                "frames (unplugged, signal lost) for `timeout_s`: a warning naming it and the "
-               "stream ends. A missing device or file is an error naming it.")
+               "stream ends (OpenCV's V4L2 reads wait in whole seconds: the environment "
+               "variable OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT is set to ceil(timeout_s) unless "
+               "already set (OpenCV reads it once per process, at the first V4L2 read), so "
+               "detection and a stop take up to that long). A missing device or "
+               "file is an error naming it.")
         .source()
         .output("frames", "XrayFrame", "grey frames, 8 or 16 bits")
         .param(ParamDecl::path("path", "", "a video file (leave empty for a device)"))
@@ -104,6 +109,14 @@ class VideoCapture final : public Node {
         dev_path = device_;
       }
       name_ = "V4L2 device '" + device_ + "'";
+      // OpenCV's V4L2 backend waits in select() for up to OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT
+      // seconds (10 by default) per read, read once per process at the first V4L2 read:
+      // bound it by timeout_s unless the user has set it.
+      if (std::getenv("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT") == nullptr) {
+        const std::string secs =
+            std::to_string(std::max(1, static_cast<int>(std::ceil(timeout_s_))));
+        ::setenv("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT", secs.c_str(), 0);
+      }
       struct stat st {};
       if (::stat(dev_path.c_str(), &st) != 0)
         throw std::runtime_error(name_ + ": " + dev_path +
