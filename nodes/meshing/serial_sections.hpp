@@ -55,6 +55,7 @@ struct SerialSectionReport {
   std::size_t medial_points = 0;      // points added for non-corresponding contours (step 3)
   std::size_t tetrahedra = 0;         // finite tetrahedra over all pairs
   std::size_t solid_tetrahedra = 0;
+  std::size_t repair_flips = 0;      // free (2+2) tetrahedra flipped to keep edges manifold
   std::size_t skipped_contours = 0;  // flagged or with fewer than 3 points
   std::vector<std::string> notes;    // what was skipped or added, per slice
 };

@@ -360,6 +360,79 @@ void add_medial_points(Slice& from, const Slice& to, std::vector<Extra>& extra,
   }
 }
 
+/// Makes the surface 2-manifold around every edge of a pair's tetrahedrisation by flipping as
+/// few free (2+2) tetrahedra as possible: around an edge the solid/non-solid pattern may change
+/// at most twice (once for a contour edge in a slice plane, where the fan runs from the outside
+/// triangle to the inside one; slice-plane facets are not surface). Degenerate (cospherical)
+/// point sets can otherwise leave fans that alternate. A few sweeps until nothing changes.
+template <class IsContour>
+void repair_fans(DT3& dt, const std::vector<signed char>& side, IsContour is_contour,
+                 SerialSectionReport& rep) {
+  using Cell = DT3::Cell_handle;
+  for (int sweep = 0; sweep < 8; ++sweep) {
+    std::size_t flips = 0;
+    for (auto e = dt.finite_edges_begin(); e != dt.finite_edges_end(); ++e) {
+      const int u = e->first->vertex(e->second)->info(), v = e->first->vertex(e->third)->info();
+      const bool in_plane = side[u] == side[v];
+      std::vector<Cell> ring;
+      auto cc = dt.incident_cells(*e), done = cc;
+      do ring.push_back(cc);
+      while (++cc != done);
+      // The sequence to fix: in-plane edges, the finite cells between the hull's two sides
+      // (rotated to start after an infinite cell); others, the whole cycle (infinite = outside).
+      std::vector<Cell> seq;
+      if (in_plane) {
+        std::size_t start = 0;
+        while (start < ring.size() && !dt.is_infinite(ring[start])) ++start;
+        if (start == ring.size()) continue;  // not on the hull: cannot happen for plane edges
+        for (std::size_t k = 1; k <= ring.size(); ++k) {
+          const Cell c = ring[(start + k) % ring.size()];
+          if (!dt.is_infinite(c)) seq.push_back(c);
+        }
+      } else {
+        seq = ring;
+      }
+      const std::size_t n = seq.size();
+      if (n < 2) continue;
+      auto solid = [&](std::size_t k) { return !dt.is_infinite(seq[k]) && (seq[k]->info() & 1); };
+      auto is_free = [&](std::size_t k) { return !dt.is_infinite(seq[k]) && (seq[k]->info() & 2); };
+      std::size_t changes = 0;
+      const std::size_t lim = in_plane ? n - 1 : n;
+      for (std::size_t k = 0; k < lim; ++k) changes += solid(k) != solid((k + 1) % n);
+      const bool contour = in_plane && is_contour(u, v);
+      if (changes <= (contour ? 1u : 2u)) continue;
+      // Best pattern: solid exactly on the arc [s, t) (cyclic for lateral edges; for in-plane
+      // edges, a contour edge needs one end solid and the other not, a chord its ends equal).
+      const double inf = 1e18;
+      double best = inf;
+      std::size_t bs = 0, bt = 0;
+      for (std::size_t s0 = 0; s0 < n; ++s0)
+        for (std::size_t len = 0; len <= n; ++len) {
+          if (in_plane && s0 + len > n) break;
+          double cost = 0;
+          for (std::size_t k = 0; k < n && cost < inf; ++k) {
+            const std::size_t off = (k + n - s0) % n;
+            const bool want = in_plane ? (k >= s0 && k < s0 + len) : off < len;
+            if (want == solid(k)) continue;
+            cost += is_free(k) ? 1 : inf;
+          }
+          if (cost < best) best = cost, bs = s0, bt = len;
+        }
+      if (best >= inf || best == 0) continue;
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t off = (k + n - bs) % n;
+        const bool want = in_plane ? (k >= bs && k < bs + bt) : off < bt;
+        if (want != solid(k) && is_free(k)) {
+          seq[k]->info() = static_cast<signed char>(seq[k]->info() ^ 1);
+          ++flips;
+        }
+      }
+    }
+    rep.repair_flips += flips;
+    if (!flips) break;
+  }
+}
+
 void reconstruct_pair(Slice& a, Slice& b, const PlaneFrame& f, bool medial, Output& out,
                       SerialSectionReport& rep) {
   std::vector<Extra> extra_a, extra_b;  // medial points added on slice a / slice b
@@ -464,15 +537,23 @@ void reconstruct_pair(Slice& a, Slice& b, const PlaneFrame& f, bool medial, Outp
         }
       }
     }
-    c->info() = solid ? 1 : 0;
+    // Bit 0: solid; bit 1: free (a 2+2 tetrahedron, which the repair below may flip).
+    c->info() = static_cast<signed char>((solid ? 1 : 0) | (nb == 2 ? 2 : 0));
     ++rep.tetrahedra;
-    if (solid) ++rep.solid_tetrahedra;
   }
+  repair_fans(
+      dt, side,
+      [&](int u, int v) {
+        return side[u] == side[v] && (side[u] ? b : a).is_constrained(gid[u], gid[v]);
+      },
+      rep);
+  for (auto c = dt.finite_cells_begin(); c != dt.finite_cells_end(); ++c)
+    if (c->info() & 1) ++rep.solid_tetrahedra;
   for (auto c = dt.finite_cells_begin(); c != dt.finite_cells_end(); ++c) {
-    if (!c->info()) continue;
+    if (!(c->info() & 1)) continue;
     for (int i = 0; i < 4; ++i) {
       const auto n = c->neighbor(i);
-      if (!dt.is_infinite(n) && n->info()) continue;
+      if (!dt.is_infinite(n) && (n->info() & 1)) continue;
       std::array<int, 3> t{};
       for (int j = 0, k = 0; j < 4; ++j)
         if (j != i) t[k++] = c->vertex(j)->info();
