@@ -2,9 +2,20 @@
 // Volume messages, one per cardiac phase, emitted as one set (phase i of N), so phases flow in
 // parallel downstream. Writes truth.json (the analytic ground truth) into the run's --out folder,
 // so graph outputs and their ground truth travel together.
+//
+// Scaling: the source is one stage (one generate() at a time), so it renders phases in batches
+// of as many phases as the run has worker threads, the batch's phases in parallel (each phase
+// has its own noise stream, so the volumes are bit-identical to rendering them one by one), and
+// emits one phase per generate() call; downstream nodes work on emitted phases meanwhile.
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include "core/graph/node.hpp"
 #include "core/phantom/phantom_image.hpp"
@@ -84,6 +95,7 @@ class Phantom final : public Node {
           "found '" +
           truth_file_ + "'");
     next_ = 0;
+    ready_.clear();
   }
 
   bool generate(Context& ctx) override {
@@ -93,7 +105,17 @@ class Phantom final : public Node {
       write_truth_file(*model_, ctx.out_dir() / truth_file_);
     }
     if (next_ >= n || ctx.stop_requested()) return false;
-    auto v = std::make_shared<const Volume>(phantom::render_phase(*model_, next_));
+    if (ready_.empty()) {
+      // Render the next batch of phases in parallel (one per worker thread of the run).
+      const int batch = std::clamp(tbb::this_task_arena::max_concurrency(), 1, n - next_);
+      std::vector<std::shared_ptr<const Volume>> vols(batch);
+      tbb::parallel_for(0, batch, [&](int b) {
+        vols[b] = std::make_shared<const Volume>(phantom::render_phase(*model_, next_ + b));
+      });
+      ready_.assign(vols.begin(), vols.end());
+    }
+    auto v = ready_.front();
+    ready_.pop_front();
     EmitMeta meta;
     meta.seq = static_cast<std::uint64_t>(next_);
     meta.timestamp_ns = ctx.now_ns();
@@ -109,6 +131,7 @@ class Phantom final : public Node {
   bool write_truth_ = true;
   std::string truth_file_ = "truth.json";
   int next_ = 0;
+  std::deque<std::shared_ptr<const Volume>> ready_;  // rendered, not yet emitted (next_, ...)
 };
 CATHFLOW_REGISTER_NODE(Phantom);
 

@@ -25,11 +25,13 @@ struct Collected {
   std::vector<Volume> volumes;  // copies of Volume payloads, by record (payloads die with the run)
 };
 
-Collected run_with_sink(Graph& g, const std::string& from, const fs::path& out = {}) {
+Collected run_with_sink(Graph& g, const std::string& from, const fs::path& out = {},
+                        int threads = 0) {
   g.add_node("sink", "core.Sink", json{{"keep_payloads", 1000}, {"write", false}});
   g.add_link(from, "sink.in");
   RunOptions o;
   o.out_dir = out;
+  o.threads = threads;
   Executor ex(g, o);
   Collected c;
   c.result = ex.run();
@@ -77,6 +79,22 @@ TEST_CASE("io.Phantom emits one volume per phase as a set and writes truth.json"
   const auto truth = nlohmann::ordered_json::parse(test::read_text(out / "truth.json"));
   CHECK(truth["format"] == "cathflow-phantom-truth");
   CHECK(truth["phases"].size() == 4);
+  // The source renders phases in batches of one per worker thread: the same volumes, in the
+  // same order, at any thread count (3 threads: a batch of 3, then 1).
+  for (int threads : {1, 3}) {
+    Graph gt;
+    gt.add_node("ph", "io.Phantom",
+                json{{"phases", 4}, {"matrix", 64}, {"slices", 6}, {"spacing", {4, 4, 12}}});
+    auto ct = run_with_sink(gt, "ph.volume", {}, threads);
+    INFO(threads << " threads: " << ct.result.message);
+    REQUIRE(ct.result.status == RunStatus::Ok);
+    REQUIRE(ct.records.size() == 4);
+    for (int p = 0; p < 4; ++p) {
+      CHECK(ct.records[static_cast<std::size_t>(p)].set_index == p);
+      CHECK(ct.volumes[static_cast<std::size_t>(p)].voxels ==
+            c.volumes[static_cast<std::size_t>(p)].voxels);
+    }
+  }
   // Bad params are refused before anything runs.
   Graph bad;
   bad.add_node("ph", "io.Phantom", json{{"contrast", "glowing"}});

@@ -1,7 +1,8 @@
 // tests/nodes/meshing/saved_graphs_test.cpp — runs graphs/contrast_enhanced.json and
 // graphs/mc_baseline.json headless through the CLI on the enhanced phantom and checks what they
 // wrote: 20 meshes, each closed and manifold, LV volumes within 5 % of truth.json, ejection
-// fraction within 3 percentage points, and the metrics report beside them.
+// fraction within 3 percentage points, and the metrics report beside them (contrast_enhanced: mean
+// error <= 0.5 mm and max <= 3 mm against the analytic surface in every phase).
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -15,7 +16,8 @@ using namespace cathflow;
 using json = nlohmann::ordered_json;
 
 namespace {
-void check_graph_outputs(const std::string& graph, double max_mean_error_mm) {
+void check_graph_outputs(const std::string& graph, double max_mean_error_mm,
+                         double max_max_error_mm) {
   const auto out = test::temp_dir("graph_" + graph);
   const auto r = test::cathflow_cli(
       "run " + test::shell_quote((test::source_dir() / "graphs" / (graph + ".json")).string()) +
@@ -50,14 +52,16 @@ void check_graph_outputs(const std::string& graph, double max_mean_error_mm) {
   for (const auto& ph : rep["phases"]) {
     CHECK(ph["self_intersecting"] == false);
     CHECK(ph["truth"]["mean_mm"].get<double>() <= max_mean_error_mm);
+    CHECK(ph["truth"]["max_mm"].get<double>() <= max_max_error_mm);
   }
 }
 }  // namespace
 
 TEST_CASE("graphs/contrast_enhanced.json on the enhanced phantom", "[meshing][graphs]") {
-  check_graph_outputs("contrast_enhanced", 0.6);
+  // The goal at 1.5 x 1.5 x 8 mm: mean error <= 0.5 mm, max <= 3 mm (every phase here).
+  check_graph_outputs("contrast_enhanced", 0.5, 3.0);
 }
 
 TEST_CASE("graphs/mc_baseline.json on the enhanced phantom", "[meshing][graphs]") {
-  check_graph_outputs("mc_baseline", 0.8);
+  check_graph_outputs("mc_baseline", 0.8, 1e9);
 }
