@@ -4,7 +4,10 @@
 // phantom's LV blood pool (errors against its exact analytic surface), plus speed: Delaunay per
 // phase on one core, the 20-phase graph at 2 vs 1 threads, marching-cubes throughput next to
 // vtkFlyingEdges3D / vtkMarchingCubes on the same volume. One run, one table.
-// Usage: bench_surface_extraction [--no-vtk] [--no-graph]
+// Usage: bench_surface_extraction [--no-vtk] [--no-graph] [--sweep]
+// --sweep: instead of the table, the settings search behind the saved graph and the table's rows:
+// Delaunay over a grid of sigma x facet size x facet distance on both cases (phase 0), against
+// marching cubes on the same grey field.
 #include <unistd.h>
 
 #include <chrono>
@@ -68,9 +71,10 @@ void add_row(const std::string& c, const std::string& m, const Mesh& mesh,
   rows.push_back(r);
 }
 
-LabelVolume lv_mask(const phantom::HeartModel& model, int phase, const Volume& v) {
+LabelVolume lv_mask(const phantom::HeartModel& model, int phase, const Volume& v,
+                    double level = 560.0) {
   // The saved graphs' fixed level: about midway between blood (1000) and tissue (140-230).
-  const LabelVolume t = segmentation::threshold_above(v, 560.0);
+  const LabelVolume t = segmentation::threshold_above(v, level);
   const auto cc = segmentation::connected_components(t, segmentation::Connectivity::Six);
   std::array<int, 3> ijk{};
   if (!segmentation::patient_to_voxel(t.geom, model.to_patient(model.shape(phase).lv_blood.centre),
@@ -125,6 +129,53 @@ struct Throughput {
   std::size_t voxels = 0;
 };
 
+// The settings search: Delaunay rows over sigma x size x distance for one case at phase 0.
+void sweep(const std::string& name, const phantom::PhantomOptions& o, std::vector<double> sigmas,
+           std::vector<double> sizes, std::vector<double> dists) {
+  const phantom::HeartModel model(o);
+  const Volume v = phantom::render_phase(model, 0);
+  for (double level : {560.0}) {  // the saved graphs' level
+    const LabelVolume mask = lv_mask(model, 0, v, level);
+    const meshing::SurfaceField grey = meshing::make_surface_field(mask, {}, &v, level);
+    const Mesh mc = meshing::marching_cubes(grey.values.data(), grey.geom, grey.iso);
+    rows.clear();
+    add_row(name, "MC (grey field)", mc, model, 0, 0);
+    const Row ref = rows.back();
+    std::printf("\n%s, level %.0f: MC grey field %zu triangles, mean %.4f max %.3f mm\n",
+                name.c_str(), level, ref.triangles, ref.mean, ref.max);
+    std::printf(
+        "| sigma | size | distance | triangles | %% of MC | mean mm | max mm | min angle "
+        "| CPU ms |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (double sigma : sigmas) {
+      meshing::FieldOptions fo;
+      fo.sigma_mm = sigma;
+      const meshing::SurfaceField f = meshing::make_surface_field(mask, fo, &v, level);
+      for (double size : sizes)
+        for (double dist : dists) {
+          meshing::DelaunayOptions d;
+          d.facet_size_mm = size;
+          d.facet_distance_mm = dist;
+          const double t0 = cpu_s();
+          const Mesh m = meshing::delaunay_surface(f.values, f.geom, f.iso, d);
+          const double ms = (cpu_s() - t0) * 1e3;
+          add_row(name, "sweep", m, model, 0, ms);
+          const Row& r = rows.back();
+          // The goal for the case: 1 mm: <= 10 % of MC's triangles at mean error <= MC's;
+          // anisotropic: <= 25 %, mean <= 0.5 mm, max <= 3 mm; both: min angle >= 25 deg.
+          const bool iso_case = o.spacing.x == o.spacing.z;
+          const bool meets =
+              r.min_angle >= 25 &&
+              (iso_case ? r.mean <= ref.mean && 10 * r.triangles <= ref.triangles
+                        : 4 * r.triangles <= ref.triangles && r.mean <= 0.5 && r.max <= 3);
+          std::printf("| %.2f | %.0f | %.2f | %zu | %.1f | %.4f | %.3f | %.1f | %.0f |%s\n", sigma,
+                      size, dist, r.triangles, 100.0 * r.triangles / ref.triangles, r.mean, r.max,
+                      r.min_angle, ms, meets ? " meets the goal" : "");
+          std::fflush(stdout);
+        }
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -132,6 +183,15 @@ int main(int argc, char** argv) {
   for (int a = 1; a < argc; ++a) {
     if (std::string(argv[a]) == "--no-vtk") vtk = false;
     if (std::string(argv[a]) == "--no-graph") graph = false;
+    if (std::string(argv[a]) == "--sweep") {
+      phantom::PhantomOptions iso;
+      iso.matrix = 160;
+      iso.slices = 100;
+      iso.spacing = {1, 1, 1};
+      sweep("1 mm isotropic", iso, {0.0, 0.5, 1.0, 1.5}, {6, 10}, {0.05, 0.1, 0.2, 0.3, 0.4});
+      sweep("1.5x1.5x8 mm", phantom::PhantomOptions{}, {1.5}, {6, 8, 10, 12}, {0.2, 0.3, 0.4});
+      return 0;
+    }
   }
   const fs::path tmp =
       fs::temp_directory_path() / ("cathflow_bench_surface_" + std::to_string(getpid()));
@@ -142,7 +202,9 @@ int main(int argc, char** argv) {
   struct Case {
     std::string name;
     phantom::PhantomOptions o;
-    double sigma;
+    double sigma = 0, alt_sigma = 0;  // the Delaunay rows' field smoothing (mm), and a second
+    meshing::DelaunayOptions dopt;
+    std::string settings;  // where the Delaunay settings come from
   };
   std::vector<Case> cases(2);
   cases[0].name = "1 mm isotropic";
@@ -150,12 +212,35 @@ int main(int argc, char** argv) {
   cases[0].o.slices = 100;
   cases[0].o.spacing = {1, 1, 1};
   cases[0].o.phases = 20;
-  cases[0].sigma = 1.0;
+  // From the settings search (--sweep): the best mean error within 10 % of MC's triangles is on
+  // the unsmoothed grey field (smoothing raises the error here: see the sigma 1 row).
+  cases[0].sigma = 0.0;
+  cases[0].alt_sigma = 1.0;
+  cases[0].dopt.facet_size_mm = 6;
+  cases[0].dopt.facet_distance_mm = 0.3;
+  cases[0].settings = "sweep";
+  // The saved graph's own settings, read from graphs/contrast_enhanced.json.
   cases[1].name = "1.5x1.5x8 mm";
-  cases[1].sigma = 1.5;
-  meshing::DelaunayOptions dopt;
-  dopt.facet_size_mm = 6;
-  dopt.facet_distance_mm = 0.2;
+  {
+    const json gj = json::parse(
+        std::ifstream(fs::path(CATHFLOW_SOURCE_DIR_BENCH) / "graphs/contrast_enhanced.json"));
+    bool found = false;
+    for (const auto& n : gj["nodes"])
+      if (n["type"] == "meshing.DelaunaySurface") {
+        const auto& p = n["params"];
+        cases[1].sigma = p.value("sigma", 0.0);
+        cases[1].alt_sigma = cases[1].sigma / 2;
+        cases[1].dopt.facet_angle_deg = p.value("facet_angle", 30.0);
+        cases[1].dopt.facet_size_mm = p.value("facet_size", 3.0);
+        cases[1].dopt.facet_distance_mm = p.value("facet_distance", 0.3);
+        found = true;
+      }
+    if (!found) {
+      std::fprintf(stderr, "graphs/contrast_enhanced.json has no meshing.DelaunaySurface node\n");
+      return 2;
+    }
+    cases[1].settings = "graph";
+  }
 
   for (std::size_t ci = 0; ci < cases.size(); ++ci) {
     const Case& c = cases[ci];
@@ -171,6 +256,7 @@ int main(int argc, char** argv) {
     const meshing::SurfaceField binary = meshing::make_surface_field(mask, {});
 
     double t0 = cpu_s();
+    const meshing::DelaunayOptions& dopt = c.dopt;
     const Mesh dl = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, dopt);
     const double dl_ms = (cpu_s() - t0) * 1e3;
     t0 = cpu_s();
@@ -184,24 +270,28 @@ int main(int argc, char** argv) {
     const double dec_ms = (cpu_s() - t0) * 1e3;
     add_row(c.name, "MC (binary mask)", mc_bin, model, phase, mcb_ms);
     add_row(c.name, "MC (grey field)", mc, model, phase, mc_ms);
-    add_row(c.name, "Delaunay (grey, sigma " + std::to_string(c.sigma).substr(0, 3) + " mm)", dl,
-            model, phase, dl_ms);
+    char label[160];
+    std::snprintf(label, sizeof label,
+                  "Delaunay (%s: grey, sigma %.2g, size %.3g, distance %.3g mm)",
+                  c.settings.c_str(), c.sigma, dopt.facet_size_mm, dopt.facet_distance_mm);
+    add_row(c.name, label, dl, model, phase, dl_ms);
     add_row(c.name, "MC + GH decimation", dec, model, phase, mc_ms + dec_ms);
     {
-      meshing::DelaunayOptions coarse = dopt;
-      coarse.facet_size_mm = 10;
-      coarse.facet_distance_mm = 0.4;
+      meshing::DelaunayOptions earlier = dopt;
+      earlier.facet_size_mm = 6;
+      earlier.facet_distance_mm = 0.2;
       t0 = cpu_s();
-      const Mesh dc = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, coarse);
-      add_row(c.name, "Delaunay (coarser: size 10, distance 0.4 mm)", dc, model, phase,
+      const Mesh dc = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, earlier);
+      add_row(c.name, "Delaunay (finer: size 6, distance 0.2 mm)", dc, model, phase,
               (cpu_s() - t0) * 1e3);
       meshing::FieldOptions fo2;
-      fo2.sigma_mm = c.sigma / 2;
+      fo2.sigma_mm = c.alt_sigma;
       const meshing::SurfaceField s2 = meshing::make_surface_field(mask, fo2, &v, level);
       t0 = cpu_s();
       const Mesh d2 = meshing::delaunay_surface(s2.values, s2.geom, s2.iso, dopt);
-      add_row(c.name, "Delaunay (sigma " + std::to_string(c.sigma / 2).substr(0, 4) + " mm)", d2,
-              model, phase, (cpu_s() - t0) * 1e3);
+      std::snprintf(label, sizeof label, "Delaunay (sigma %.2g mm, same size/distance)",
+                    c.alt_sigma);
+      add_row(c.name, label, d2, model, phase, (cpu_s() - t0) * 1e3);
     }
     if (vtk) {
       const VtkResult vr = run_vtk(grey, dl.triangles.size(), tmp);
