@@ -174,7 +174,7 @@ const cv::Scalar kColours[] = {{200, 90, 20}, {30, 120, 230}, {40, 160, 60}, {15
 }  // namespace
 
 json rpeak_figures(const std::vector<RPeak>& detected, const std::vector<RPeak>& truth,
-                   double window_s) {
+                   double window_s, double learning_s) {
   if (truth.empty()) return nullptr;
   std::vector<std::int64_t> t;
   for (const auto& p : truth) t.push_back(p.time_ns);
@@ -183,8 +183,10 @@ json rpeak_figures(const std::vector<RPeak>& detected, const std::vector<RPeak>&
   const auto win = static_cast<std::int64_t>(window_s * 1e9);
   std::size_t tp = 0;
   std::vector<double> latency_ms;
+  const std::int64_t t_first = t.empty() ? 0 : t.front();
   for (const auto& d : detected) {
-    latency_ms.push_back(static_cast<double>(d.decision_time_ns - d.time_ns) / 1e6);
+    if (static_cast<double>(d.time_ns - t_first) / 1e9 >= learning_s)
+      latency_ms.push_back(static_cast<double>(d.decision_time_ns - d.time_ns) / 1e6);
     auto it = std::lower_bound(t.begin(), t.end(), d.time_ns - win);
     std::size_t best = t.size();
     std::int64_t best_dt = win + 1;
@@ -212,6 +214,8 @@ json rpeak_figures(const std::vector<RPeak>& detected, const std::vector<RPeak>&
   j["sensitivity_percent"] = t.empty() ? 0.0 : 100.0 * static_cast<double>(tp) / t.size();
   j["positive_predictivity_percent"] =
       detected.empty() ? 0.0 : 100.0 * static_cast<double>(tp) / detected.size();
+  j["latency_rule"] = "beats from " + fmt(learning_s, 1) +
+                      " s after the first true beat (the detector learns its thresholds before)";
   j["decision_latency_ms"] = json{{"p50", round_to(percentile(latency_ms, 50), 2)},
                                   {"p95", round_to(percentile(latency_ms, 95), 2)},
                                   {"max", round_to(percentile(latency_ms, 100), 2)}};
@@ -367,6 +371,12 @@ json build_report(const ReportInputs& in) {
       s["max_error_mm"] = round_to(*std::max_element(max_err.begin(), max_err.end()), 4);
     }
     if (path.name == "marching_cubes") mc_triangles = s["triangles_mean"].get<double>();
+    if (surf.contains("marching_cubes") && path.name != "marching_cubes" &&
+        surf["marching_cubes"]["triangles_mean"].get<double>() > 0)
+      s["triangles_vs_marching_cubes_percent"] =
+          round_to(100 * s["triangles_mean"].get<double>() /
+                       surf["marching_cubes"]["triangles_mean"].get<double>(),
+                   2);
     surf[path.name] = s;
     goals.push_back(
         goal(path.name + ".closed_manifold", path.label + ": every mesh closed and 2-manifold",
@@ -397,10 +407,12 @@ json build_report(const ReportInputs& in) {
   json reg = json::object();
   if (in.registration_rms_mm) reg["fiducial_rms_mm"] = round_to(*in.registration_rms_mm, 4);
   if (in.registration_rms_px) reg["fiducial_rms_px"] = round_to(*in.registration_rms_px, 4);
+  if (in.correction_mm) reg["correction_translation_mm"] = round_to(*in.correction_mm, 3);
+  if (in.correction_deg) reg["correction_rotation_deg"] = round_to(*in.correction_deg, 3);
   r["registration"] = reg;
 
   // --- ECG ----------------------------------------------------------------------------------
-  json rp = rpeak_figures(in.rpeaks, in.rpeaks_truth, in.rpeak_match_window_s);
+  json rp = rpeak_figures(in.rpeaks, in.rpeaks_truth, in.rpeak_match_window_s, in.rpeak_learning_s);
   if (rp.is_null()) {
     rp = json{{"detected", in.rpeaks.size()}};
   } else {

@@ -24,7 +24,7 @@ using json = nlohmann::ordered_json;
 
 /// Per-phase meshing.MeshMetrics JSON objects of one mesh path, by phase index.
 struct PathMetrics {
-  std::string name;   // "delaunay", "marching_cubes", "serial_sections"
+  std::string name;   // "delaunay", "marching_cubes", "mc_decimated", "serial_sections"
   std::string label;  // shown in tables and plots
   std::map<int, json> phases;
 };
@@ -42,19 +42,23 @@ struct ReportInputs {
   std::vector<RPeak> rpeaks;       // detected
   std::vector<RPeak> rpeaks_truth;
   std::optional<double> registration_rms_mm, registration_rms_px;
+  // The rigid correction the fiducials asked for: its translation (mm) and rotation (deg).
+  std::optional<double> correction_mm, correction_deg;
   // Cardiac phase per X-ray frame, as computed and as true, keyed by frame time (ns).
   std::map<std::int64_t, CardiacPhase> phase_computed, phase_true;
   std::vector<Figure> figures;
   json run_summary;          // Context::run_summary(): {wall_ms, nodes: {...}}
   std::string overlay_node;  // node id whose timing is the overlay's
   double rpeak_match_window_s = 0.150;
+  double rpeak_learning_s = 2.5;  // beats before this (detector learning) leave latency stats out
 };
 
 /// R-peak detection figures against truth: TP, FP, FN, sensitivity, positive predictivity (in %)
-/// and decision latency p50/p95/max (ms). A detection matches the nearest unmatched true peak
-/// within the window. Null when there is no truth.
+/// and decision latency p50/p95/max (ms) of the beats after `learning_s` (the detector's learning
+/// phase). A detection matches the nearest unmatched true peak within the window. Null when there
+/// is no truth.
 json rpeak_figures(const std::vector<RPeak>& detected, const std::vector<RPeak>& truth,
-                   double window_s);
+                   double window_s, double learning_s = 0);
 
 /// Cardiac-phase agreement: frames compared (after the first two true beats, when truth peaks
 /// are known), exact matches and matches within one phase (cyclic), as counts and %.

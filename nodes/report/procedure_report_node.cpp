@@ -5,12 +5,15 @@
 //
 // Every input is optional and `latest`: the node fires on each arrival and keeps what it has
 // seen (it tells a new message by its payload), so any subset of a procedure graph can feed it.
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <sstream>
 
 #include "core/graph/node.hpp"
+#include "core/types/geometry.hpp"
 #include "core/types/image.hpp"
 #include "core/types/signals.hpp"
 #include "nodes/report/procedure_report.hpp"
@@ -30,6 +33,9 @@ class ProcedureReport final : public Node {
         .optional_input("delaunay_metrics", "String",
                         "per-phase meshing.MeshMetrics JSON of the adaptive Delaunay path")
         .optional_input("mc_metrics", "String",
+                        "per-phase meshing.MeshMetrics JSON of marching cubes (full detail: the "
+                        "triangle budget the Delaunay path is compared with)")
+        .optional_input("mc_decimated_metrics", "String",
                         "per-phase meshing.MeshMetrics JSON of marching cubes + decimation")
         .optional_input("serial_metrics", "String",
                         "per-phase meshing.MeshMetrics JSON of the snakes + serial-section path")
@@ -39,6 +45,9 @@ class ProcedureReport final : public Node {
                         "fiducial reprojection error after correction, mm at the isocentre")
         .optional_input("registration_rms_px", "Float",
                         "fiducial reprojection error after correction, pixels")
+        .optional_input("registration_correction", "Transform",
+                        "the rigid correction the fiducials asked for (translation and rotation "
+                        "are reported)")
         .optional_input("phase", "CardiacPhase", "the cardiac phase computed for each X-ray frame")
         .optional_input("true_phase", "CardiacPhase",
                         "the true cardiac phase of each frame (devices.XraySynthetic)")
@@ -61,6 +70,11 @@ class ProcedureReport final : public Node {
         .param(ParamDecl::integer("keyframe_every", 60, "keep every Nth overlay frame")
                    .range(1, 100000)
                    .with_unit("frames"))
+        .param(ParamDecl::real("rpeak_learning_s", 2.5,
+                               "R-peak decision latency is summarised over beats from this long "
+                               "after the first true beat (the detector learns before)")
+                   .range(0, 3600)
+                   .with_unit("s"))
         .param(ParamDecl::real("rpeak_window_ms", 150,
                                "a detected R-peak matches a true one within this window")
                    .range(1, 1000)
@@ -76,6 +90,7 @@ class ProcedureReport final : public Node {
     keyframes_ = static_cast<int>(p.get_int("keyframes"));
     keyframe_every_ = p.get_int("keyframe_every");
     in_.rpeak_match_window_s = p.get_float("rpeak_window_ms") / 1e3;
+    in_.rpeak_learning_s = p.get_float("rpeak_learning_s");
     truth_ = p.get_path("truth");
     std::stringstream ss(p.get_string("captions"));
     std::string item;
@@ -89,7 +104,8 @@ class ProcedureReport final : public Node {
       captions_[trim(item.substr(0, colon))] = trim(item.substr(colon + 1));
     }
     in_.paths = {{"delaunay", "adaptive Delaunay", {}},
-                 {"marching_cubes", "marching cubes + decimation", {}},
+                 {"marching_cubes", "marching cubes", {}},
+                 {"mc_decimated", "marching cubes + decimation", {}},
                  {"serial_sections", "snakes + serial sections", {}}};
   }
 
@@ -146,8 +162,12 @@ class ProcedureReport final : public Node {
   }
 
   void take(Context& ctx, const std::string& input, const Message& m) {
-    if (input == "delaunay_metrics" || input == "mc_metrics" || input == "serial_metrics") {
-      const std::size_t k = input == "delaunay_metrics" ? 0 : input == "mc_metrics" ? 1 : 2;
+    if (input == "delaunay_metrics" || input == "mc_metrics" || input == "mc_decimated_metrics" ||
+        input == "serial_metrics") {
+      const std::size_t k = input == "delaunay_metrics"       ? 0
+                            : input == "mc_metrics"           ? 1
+                            : input == "mc_decimated_metrics" ? 2
+                                                              : 3;
       report::json j;
       try {
         j = report::json::parse(*m.as<std::string>());
@@ -161,6 +181,12 @@ class ProcedureReport final : public Node {
                                  "'volume_ml'");
       const int phase = j["phase"].get<int>();
       in_.paths[k].phases[phase] = std::move(j);
+    } else if (input == "registration_correction") {
+      const auto t = m.as<Transform>();
+      const Mat4& a = t->matrix;
+      in_.correction_mm = std::sqrt(a(0, 3) * a(0, 3) + a(1, 3) * a(1, 3) + a(2, 3) * a(2, 3));
+      const double c = std::clamp((a(0, 0) + a(1, 1) + a(2, 2) - 1.0) / 2.0, -1.0, 1.0);
+      in_.correction_deg = std::acos(c) * 180.0 / M_PI;
     } else if (input == "rpeaks") {
       in_.rpeaks.push_back(*m.as<RPeak>());
     } else if (input == "rpeaks_truth") {
