@@ -225,32 +225,42 @@ struct RunArgs {
 // One status line per second in live runs: per node its output rate, latency p99 from the
 // source timestamp, and any queue depth, drops or stale input.
 void print_live_status(const std::vector<NodeReport>& rs) {
-  // Rates over the last interval, from the change of each node's counts.
+  // One line: the nodes that worked in the last interval (rate, latency p99), at most 10, then
+  // every input with a queue, drops or a stale value, and how many nodes were idle.
   static std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>>
       last;
   const auto now = std::chrono::steady_clock::now();
-  std::string line = "[live]";
+  std::string line = "[live]", issues;
+  std::size_t shown = 0, idle = 0;
   for (const auto& r : rs) {
     const std::uint64_t count = std::max(r.calls, r.messages_out);
     double hz = r.rate_hz;
+    bool active = count > 0;
     if (auto it = last.find(r.id); it != last.end()) {
       const double dt = std::chrono::duration<double>(now - it->second.second).count();
+      active = count > it->second.first;
       if (dt > 0) hz = static_cast<double>(count - it->second.first) / dt;
     }
     last[r.id] = {count, now};
-    char buf[160];
-    std::snprintf(buf, sizeof buf, " %s %.1fHz p99 %.1fms", r.id.c_str(), hz, r.latency_ms_p99);
-    line += buf;
-    for (const auto& in : r.inputs) {
-      if (in.depth > 0 || in.drops > 0 || in.stale) {
-        std::snprintf(buf, sizeof buf, " [%s depth %zu drops %llu%s]", in.name.c_str(), in.depth,
-                      static_cast<unsigned long long>(in.drops), in.stale ? " STALE" : "");
-        line += buf;
-      }
+    char buf[200];
+    if (active && shown < 10) {
+      std::snprintf(buf, sizeof buf, " %s %.1fHz p99 %.1fms;", r.id.c_str(), hz, r.latency_ms_p99);
+      line += buf;
+      ++shown;
+    } else if (!active) {
+      ++idle;
     }
-    line += ";";
+    if (r.state == NodeState::Error) issues += " " + r.id + " ERROR;";
+    for (const auto& in : r.inputs)
+      if (in.depth > 0 || in.drops > 0 || in.stale) {
+        std::snprintf(buf, sizeof buf, " [%s.%s depth %zu drops %llu%s]", r.id.c_str(),
+                      in.name.c_str(), in.depth, static_cast<unsigned long long>(in.drops),
+                      in.stale ? " STALE" : "");
+        issues += buf;
+      }
   }
-  std::fprintf(stderr, "%s\n", line.c_str());
+  if (idle > 0) line += " (" + std::to_string(idle) + " idle)";
+  std::fprintf(stderr, "%s%s\n", line.c_str(), issues.c_str());
 }
 
 // Applies --set NODE.PARAM=VALUE, converting VALUE by the param's declared type.
