@@ -9,6 +9,7 @@
 #include "core/graph/node.hpp"
 #include "core/types/contour.hpp"
 #include "core/types/mesh.hpp"
+#include "nodes/meshing/mesh_analysis.hpp"
 #include "nodes/meshing/serial_sections.hpp"
 
 namespace cathflow::meshing {
@@ -74,12 +75,14 @@ class SerialSectionSurface final : public Node {
       throw std::runtime_error("input 'contours', " + phase + ": " + e.what());
     }
     m.nominal_interval_ms = interval_ms_;
-    char buf[240];
-    std::snprintf(buf, sizeof buf,
-                  "%s: %zu slices, %zu contours, %zu points (+%zu on contour edges, +%zu "
-                  "medial), %zu of %zu tetrahedra solid, %zu triangles",
-                  phase.c_str(), rep.slices, rep.contours, rep.input_points, rep.conforming_points,
-                  rep.medial_points, rep.solid_tetrahedra, rep.tetrahedra, m.triangles.size());
+    char buf[300];
+    std::snprintf(
+        buf, sizeof buf,
+        "%s: %zu slices, %zu contours, %zu points (+%zu on contour edges, +%zu "
+        "medial), %zu of %zu tetrahedra solid (%zu flipped for manifoldness), %zu triangles",
+        phase.c_str(), rep.slices, rep.contours, rep.input_points, rep.conforming_points,
+        rep.medial_points, rep.solid_tetrahedra, rep.tetrahedra, rep.repair_flips,
+        m.triangles.size());
     ctx.info(buf);
     if (rep.skipped_contours) {
       std::string w = phase + ": " + std::to_string(rep.skipped_contours) + " contour(s) skipped";
@@ -89,6 +92,13 @@ class SerialSectionSurface final : public Node {
     }
     for (const auto& n : rep.notes)
       if (n.find("skipped") == std::string::npos) ctx.info(phase + ": " + n);
+    const Topology topo = analyse_topology(m);
+    if (!topo.closed() || !topo.manifold())
+      ctx.warn(phase + ": the surface is not a closed 2-manifold (" +
+               std::to_string(topo.boundary_edges) + " boundary edges, " +
+               std::to_string(topo.nonmanifold_edges) + " non-manifold edges, " +
+               std::to_string(topo.nonmanifold_vertices) +
+               " non-manifold vertices): contours too far from corresponding for the repair");
     ctx.emit<Mesh>("mesh", std::make_shared<const Mesh>(std::move(m)));
   }
 

@@ -27,7 +27,10 @@
 //      method of disks at the ends) and capped with their CDT's inside triangles.
 // The result is a closed, outward-oriented triangle mesh through every contour point (and the
 // points added on contour edges), in patient mm. Topology and self-intersection are checked by
-// the caller (tests, meshing.MeshMetrics); report.nonmanifold_edges counts any left.
+// the caller (tests, meshing.MeshMetrics). Around every edge and vertex the choice of the free
+// (2+2) tetrahedra is repaired so the surface stays 2-manifold (the fewest flips; degenerate,
+// cospherical points otherwise leave alternating fans); a pinch that only forced tetrahedra
+// could undo is left (meshing.SerialSectionSurface warns).
 #pragma once
 
 #include <cstddef>

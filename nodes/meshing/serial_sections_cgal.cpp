@@ -433,6 +433,80 @@ void repair_fans(DT3& dt, const std::vector<signed char>& side, IsContour is_con
   }
 }
 
+/// Makes the surface 2-manifold at every vertex: within the pair, the solid and the non-solid
+/// tetrahedra around a vertex must each be connected (through facets at the vertex; the
+/// outside beyond the slice planes does not count), else the surface pinches there. The
+/// smallest component made only of free (2+2) tetrahedra is flipped until that holds. Returns
+/// the number of flips.
+std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side) {
+  using Cell = DT3::Cell_handle;
+  std::size_t flips = 0;
+  auto in_plane_hull = [&](Cell c) {  // an infinite cell beyond a slice plane
+    const int inf = c->index(dt.infinite_vertex());
+    int sd[3], k = 0;
+    for (int j = 0; j < 4; ++j)
+      if (j != inf) sd[k++] = side[c->vertex(j)->info()];
+    return sd[0] == sd[1] && sd[1] == sd[2];
+  };
+  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v) {
+    const DT3::Vertex_handle vh = v;
+    for (int attempt = 0; attempt < 8; ++attempt) {
+      std::vector<Cell> star;
+      dt.incident_cells(vh, std::back_inserter(star));
+      std::vector<Cell> cells;
+      for (Cell c : star)
+        if (!dt.is_infinite(c) || !in_plane_hull(c)) cells.push_back(c);
+      auto index_of = [&](Cell c) -> int {
+        for (std::size_t k = 0; k < cells.size(); ++k)
+          if (cells[k] == c) return static_cast<int>(k);
+        return -1;
+      };
+      auto solid = [&](Cell c) { return !dt.is_infinite(c) && (c->info() & 1); };
+      std::vector<int> comp(cells.size(), -1);
+      std::vector<std::vector<int>> comps;
+      std::vector<char> comp_solid;
+      for (std::size_t k = 0; k < cells.size(); ++k) {
+        if (comp[k] >= 0) continue;
+        const int id = static_cast<int>(comps.size());
+        comps.emplace_back();
+        comp_solid.push_back(solid(cells[k]));
+        std::vector<int> stack{static_cast<int>(k)};
+        comp[k] = id;
+        while (!stack.empty()) {
+          const int q = stack.back();
+          stack.pop_back();
+          comps[id].push_back(q);
+          const Cell c = cells[q];
+          for (int i = 0; i < 4; ++i) {
+            if (c->vertex(i) == vh) continue;  // facet i does not hold v
+            const int n = index_of(c->neighbor(i));
+            if (n < 0 || comp[n] >= 0 || solid(cells[n]) != solid(c)) continue;
+            comp[n] = id;
+            stack.push_back(n);
+          }
+        }
+      }
+      int ns = 0, nn = 0;
+      for (char sd : comp_solid) (sd ? ns : nn)++;
+      if (ns <= 1 && nn <= 1) break;
+      // Flip the smallest component of a kind that has several, if all of it is free.
+      int best = -1;
+      for (std::size_t id = 0; id < comps.size(); ++id) {
+        if ((comp_solid[id] ? ns : nn) <= 1) continue;
+        bool all_free = true;
+        for (int q : comps[id])
+          all_free = all_free && !dt.is_infinite(cells[q]) && (cells[q]->info() & 2);
+        if (all_free && (best < 0 || comps[id].size() < comps[best].size()))
+          best = static_cast<int>(id);
+      }
+      if (best < 0) break;
+      for (int q : comps[best]) cells[q]->info() = static_cast<signed char>(cells[q]->info() ^ 1);
+      flips += comps[best].size();
+    }
+  }
+  return flips;
+}
+
 void reconstruct_pair(Slice& a, Slice& b, const PlaneFrame& f, bool medial, Output& out,
                       SerialSectionReport& rep) {
   std::vector<Extra> extra_a, extra_b;  // medial points added on slice a / slice b
@@ -541,12 +615,16 @@ void reconstruct_pair(Slice& a, Slice& b, const PlaneFrame& f, bool medial, Outp
     c->info() = static_cast<signed char>((solid ? 1 : 0) | (nb == 2 ? 2 : 0));
     ++rep.tetrahedra;
   }
-  repair_fans(
-      dt, side,
-      [&](int u, int v) {
-        return side[u] == side[v] && (side[u] ? b : a).is_constrained(gid[u], gid[v]);
-      },
-      rep);
+  auto is_contour = [&](int u, int v) {
+    return side[u] == side[v] && (side[u] ? b : a).is_constrained(gid[u], gid[v]);
+  };
+  repair_fans(dt, side, is_contour, rep);
+  for (int round = 0; round < 3; ++round) {
+    const std::size_t f = repair_vertices(dt, side);
+    rep.repair_flips += f;
+    if (!f) break;
+    repair_fans(dt, side, is_contour, rep);
+  }
   for (auto c = dt.finite_cells_begin(); c != dt.finite_cells_end(); ++c)
     if (c->info() & 1) ++rep.solid_tetrahedra;
   for (auto c = dt.finite_cells_begin(); c != dt.finite_cells_end(); ++c) {
