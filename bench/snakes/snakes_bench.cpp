@@ -155,12 +155,13 @@ int main(int argc, char** argv) {
   };
   Score ours_prop, ours_single, peer_single;
   std::vector<std::tuple<int, int, test::SlabTruth>> scored;  // phase, slice, truth
-  int spurious = 0;
+  int spurious = 0, knife = 0, small = 0;
   for (int p = 0; p < model.phase_count(); ++p) {
     for (int k = 0; k < nz; ++k) {
-      // Every slice-phase the blood pool is on (it fills half the 8 mm slab on its axis), with
-      // the slab's partial-volume truth, as in snake_phantom_test.
-      const auto truth = test::lv_slab_truth(model, p, k);
+      // Every slice-phase the blood pool is on, with the slab's partial-volume truth, as
+      // snake_phantom_test defines it (test::classify_slab).
+      const test::SlabClass sc = test::classify_slab(model, p, k, k0, pp.end_area_fraction);
+      const auto& truth = sc.truth;
       const Contour* found = nullptr;
       for (const auto& sl : prop.stacks[p].slices)
         if (sl.slice_index == k)
@@ -172,11 +173,20 @@ int main(int argc, char** argv) {
           status = e["status"].get<std::string>();
           note = e["note"].get<std::string>();
         }
-      if (!truth) {
+      if (sc.knife_edge && (!truth || !found)) {  // either answer accepted
+        ++knife;
+        if (detail)
+          std::printf("  phase %2d slice %2d: base knife edge (axis fill %.3f); snake %s %s\n", p,
+                      k, sc.axis_fill, status.c_str(), note.c_str());
+        continue;
+      }
+      if (!sc.on) {
         spurious += found != nullptr;
+        small += sc.small;
         if (detail && status != "-")
-          std::printf("  phase %2d slice %2d: not on (axis fill %.3f); snake %s %s\n", p, k,
-                      test::lv_axis_fill(model, p, k), status.c_str(), note.c_str());
+          std::printf("  phase %2d slice %2d: not on (axis fill %.3f%s); snake %s %s\n", p, k,
+                      sc.axis_fill, sc.small ? ", area below the end rule" : "", status.c_str(),
+                      note.c_str());
         continue;
       }
       scored.emplace_back(p, k, *truth);
@@ -205,9 +215,9 @@ int main(int argc, char** argv) {
   }
   if (quick) {
     std::printf(
-        "propagation %.2f s: %zu on, missed %d, spurious %d; Dice worst %.4f mean %.4f; "
-        "MCD worst %.3f px\n",
-        t_prop, scored.size(), ours_prop.missed, spurious, ours_prop.worst,
+        "propagation %.2f s: %zu on, missed %d, spurious %d, below the area rule %d, knife "
+        "edge %d; Dice worst %.4f mean %.4f; MCD worst %.3f px\n",
+        t_prop, scored.size(), ours_prop.missed, spurious, small, knife, ours_prop.worst,
         ours_prop.n ? ours_prop.sum / ours_prop.n : 0, ours_prop.worst_mcd);
     fs::remove_all(tmp);
     return 0;
@@ -361,9 +371,11 @@ int main(int argc, char** argv) {
   // ---- report
   std::printf(
       "\n== unenhanced phantom, LV endocardium, %zu slice-phases the blood pool is on (it fills "
-      "half the 8 mm slab; truth: the slab's partial-volume region); %d spurious contours "
-      "where it is not\n",
-      scored.size(), spurious);
+      "half the 8 mm slab over at least end_area_fraction of the start slice's area; truth: the "
+      "slab's partial-volume region); %d spurious contours where it is not; %d apical "
+      "slice-phases below the area rule; %d base knife-edge slabs (axis fill 0.5 +- 0.05) "
+      "decided either way\n",
+      scored.size(), spurious, small, knife);
   std::printf("%-44s %8s %8s %10s %10s %6s\n", "", "Dice min", "mean", "MCD max px", "mean px",
               "n");
   std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d (missed %d)\n",

@@ -115,6 +115,33 @@ inline std::optional<SlabTruth> lv_slab_truth(const phantom::HeartModel& m, int 
   return t;
 }
 
+/// Whether the LV blood pool is on slice k at `phase`, as the accuracy test defines it (see
+/// snake_phantom_test.cpp): on = the slab truth exists and its area is at least
+/// `end_area_fraction` of the start slice k0's at that phase (the propagation's own
+/// end-of-structure rule applied to the truth); knife_edge = the base plane cuts the slab with an
+/// axis fill within 0.5 +- 0.05 (present or absent are both accepted there).
+struct SlabClass {
+  std::optional<SlabTruth> truth;
+  bool on = false, knife_edge = false, small = false;  // small: truth exists, area below the rule
+  double axis_fill = 0;
+};
+inline SlabClass classify_slab(const phantom::HeartModel& m, int phase, int k, int k0,
+                               double end_area_fraction) {
+  SlabClass c;
+  const VolumeGeometry g = m.geometry();
+  c.truth = lv_slab_truth(m, phase, k);
+  const auto start = lv_slab_truth(m, phase, k0);
+  const double start_area = start ? std::abs(signed_area(start->polygon)) : 0;
+  c.on = c.truth && std::abs(signed_area(c.truth->polygon)) >= end_area_fraction * start_area;
+  c.small = c.truth && !c.on;
+  c.axis_fill = lv_axis_fill(m, phase, k);
+  const double zc =
+      m.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
+  const bool at_base = zc + 0.5 * g.spacing[2] > m.shape(phase).base_z;
+  c.knife_edge = at_base && std::abs(c.axis_fill - 0.5) < 0.05;
+  return c;
+}
+
 /// A circle of half the equivalent radius of `truth`, centred on its centroid.
 inline std::vector<Point2> half_radius_circle(const std::vector<Point2>& truth, int n = 64) {
   const Point2 c = centroid(truth);

@@ -61,16 +61,14 @@ TEST_CASE("unenhanced phantom: LV endocardium over all slices and phases", "[sna
   const double end_area = PropagationParams{}.end_area_fraction;
   for (int p = 0; p < model.phase_count(); ++p) {
     CHECK(res.stacks[p].phase_index == p);
-    const auto start_truth = st::lv_slab_truth(model, p, k0);
-    REQUIRE(start_truth);
-    const double start_area = std::abs(signed_area(start_truth->polygon));
+    REQUIRE(st::lv_slab_truth(model, p, k0));
     for (int k = 0; k < nz; ++k) {
-      const auto truth = st::lv_slab_truth(model, p, k);
-      const bool on = truth && std::abs(signed_area(truth->polygon)) >= end_area * start_area;
+      const st::SlabClass sc = st::classify_slab(model, p, k, k0, end_area);
+      const auto& truth = sc.truth;
+      const bool on = sc.on, knife_edge = sc.knife_edge;
       const double zc =
           model.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
       const bool at_base = zc + 0.5 * g.spacing[2] > model.shape(p).base_z;
-      const bool knife_edge = at_base && std::abs(st::lv_axis_fill(model, p, k) - 0.5) < 0.05;
       const Contour* found = nullptr;
       for (const auto& sl : res.stacks[p].slices)
         if (sl.slice_index == k)
