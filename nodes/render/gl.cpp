@@ -7,10 +7,14 @@
 
 #include <cctype>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <cstring>
+#include <deque>
+#include <future>
 #include <mutex>
 #include <stdexcept>
+#include <thread>
 
 namespace cathflow::render {
 namespace {
@@ -126,6 +130,52 @@ void main() {
   gl_Position = vec4(2.0 * p - 1.0, 0.0, 1.0);
 })";
 
+void run_on_gl_thread(const std::function<void()>& f) {
+  struct Worker {
+    std::mutex m;
+    std::condition_variable cv;
+    std::deque<std::function<void()>> jobs;
+    std::thread::id id;
+  };
+  static Worker* w = [] {
+    auto* x = new Worker;  // never destroyed: the thread outlives static destruction
+    std::thread t([x] {
+      for (;;) {
+        std::function<void()> job;
+        {
+          std::unique_lock<std::mutex> lk(x->m);
+          x->cv.wait(lk, [&] { return !x->jobs.empty(); });
+          job = std::move(x->jobs.front());
+          x->jobs.pop_front();
+        }
+        job();
+      }
+    });
+    x->id = t.get_id();
+    t.detach();
+    return x;
+  }();
+  if (std::this_thread::get_id() == w->id) {
+    f();
+    return;
+  }
+  std::promise<void> done;
+  auto fut = done.get_future();
+  {
+    std::lock_guard<std::mutex> lk(w->m);
+    w->jobs.push_back([&] {
+      try {
+        f();
+        done.set_value();
+      } catch (...) {
+        done.set_exception(std::current_exception());
+      }
+    });
+  }
+  w->cv.notify_one();
+  fut.get();
+}
+
 void check_gl(const char* what) {
   const GLenum e = glGetError();
   if (e != GL_NO_ERROR)
@@ -163,6 +213,9 @@ OffscreenContext::~OffscreenContext() {
 }
 
 OffscreenContext::Current::Current(OffscreenContext& c) : c_(c) {
+  // The bound API is per thread (the default is OpenGL ES): bind desktop GL on this thread, which
+  // may be another TBB worker than the one that created the context.
+  eglBindAPI(EGL_OPENGL_API);
   if (!eglMakeCurrent(static_cast<EGLDisplay>(c.display_), EGL_NO_SURFACE, EGL_NO_SURFACE,
                       c.context_))
     throw std::runtime_error("EGL: cannot make the offscreen context current (error " +
@@ -173,6 +226,9 @@ OffscreenContext::Current::~Current() {
   glFlush();
   eglMakeCurrent(static_cast<EGLDisplay>(c_.display_), EGL_NO_SURFACE, EGL_NO_SURFACE,
                  EGL_NO_CONTEXT);
+  // Free this thread's EGL state now: a worker thread that exits later with EGL state left
+  // behind crashed in its thread-specific-data destructors (double free) at the end of a run.
+  eglReleaseThread();
 }
 
 std::string OffscreenContext::renderer_string() {

@@ -21,6 +21,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -29,6 +30,15 @@
 #include "core/types/image.hpp"
 
 namespace cathflow::render {
+
+/// Runs `f` on the render module's one GL thread and waits for it; an exception thrown by `f`
+/// is rethrown here. Offscreen nodes do all their GL work (context creation, drawing, read-back,
+/// destruction) through this: TBB may call process() on any worker, and worker threads that
+/// touched EGL crashed in their thread-exit destructors (a double free in the EGL/GL per-thread
+/// state) at the end of runs. The GL thread is started on first use and lives as long as the
+/// process (it is never joined, so it never runs those destructors). Calls from the GL thread
+/// itself run inline.
+void run_on_gl_thread(const std::function<void()>& f);
 
 /// Throws std::runtime_error("<what>: GL error 0x....") when glGetError() reports one.
 void check_gl(const char* what);

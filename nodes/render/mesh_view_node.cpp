@@ -78,9 +78,30 @@ class MeshView final : public Node {
     const void* now = !sm.empty() ? sm.payload.get() : !mm.empty() ? mm.payload.get() : nullptr;
     if (!now || now == last_) return;  // nothing new to show
     last_ = now;
+    std::vector<Message> out;
+    run_on_gl_thread([&] { out = render(sm, mm); });
+    for (auto& m : out) {
+      const EmitMeta meta{m.timestamp_ns, m.seq, m.set};
+      ctx.emit("image", std::move(m), meta);
+    }
+  }
+  void finish(Context&) override { release(); }
+
+ private:
+  // Renders on the GL thread; returns the images with the metadata to emit them with.
+  std::vector<Message> render(const Message& sm, const Message& mm) {
     if (!gl_) gl_ = std::make_unique<OffscreenContext>();
     OffscreenContext::Current current(*gl_);
     if (!r_) r_ = std::make_unique<MeshViewRenderer>();
+    std::vector<Message> out;
+    const Message& trig = !sm.empty() ? sm : mm;
+    auto add = [&](Image2D img, SetInfo set, std::uint64_t seq) {
+      Message m = make_message<Image2D>(std::make_shared<const Image2D>(std::move(img)));
+      m.timestamp_ns = trig.timestamp_ns;
+      m.seq = seq;
+      m.set = set;
+      out.push_back(std::move(m));
+    };
     int n = 1;
     if (!sm.empty()) {
       const auto s = sm.as<MeshSeries>();
@@ -92,42 +113,38 @@ class MeshView final : public Node {
     }
     const bool series = !sm.empty();
     if (play_ == "montage") {
-      ctx.emit("image",
-               std::make_shared<const Image2D>(r_->render_montage(w_, h_, columns_, cam_, style_)));
+      add(r_->render_montage(w_, h_, columns_, cam_, style_), trig.set, trig.seq);
     } else if (play_ == "all") {
-      static std::uint64_t set_id = 0x6d76000000000000ull;
-      const std::uint64_t id = ++set_id;
-      const Message& trig = !sm.empty() ? sm : mm;
-      for (int k = 0; k < n; ++k) {
-        auto img = r_->render(w_, h_, k, cam_, style_, caption(series, k, n));
-        ctx.emit("image", std::make_shared<const Image2D>(std::move(img)),
-                 EmitMeta{trig.timestamp_ns, trig.seq * 1000 + static_cast<std::uint64_t>(k),
-                          SetInfo{id, k, n}});
-      }
+      const std::uint64_t id = ++set_id_;
+      for (int k = 0; k < n; ++k)
+        add(r_->render(w_, h_, k, cam_, style_, caption(series, k, n)), SetInfo{id, k, n},
+            trig.seq * 1000 + static_cast<std::uint64_t>(k));
     } else {
       const int k = std::min(phase_, n - 1);
-      ctx.emit("image", std::make_shared<const Image2D>(
-                            r_->render(w_, h_, k, cam_, style_, caption(series, k, n))));
+      add(r_->render(w_, h_, k, cam_, style_, caption(series, k, n)), trig.set, trig.seq);
     }
+    return out;
   }
-  void finish(Context&) override { release(); }
 
- private:
   static std::string caption(bool series, int k, int n) {
     return series ? "PHASE " + std::to_string(k) + "/" + std::to_string(n) : "";
   }
   void release() {
-    if (r_ && gl_) {
-      OffscreenContext::Current current(*gl_);
-      r_.reset();
-    }
-    gl_.reset();
+    if (!gl_) return;
+    run_on_gl_thread([&] {
+      if (r_) {
+        OffscreenContext::Current current(*gl_);
+        r_.reset();
+      }
+      gl_.reset();
+    });
   }
   int w_ = 512, h_ = 512, phase_ = 0, columns_ = 5;
   std::string play_ = "one";
   OrbitCamera cam_;
   MeshViewStyle style_;
   const void* last_ = nullptr;
+  std::uint64_t set_id_ = 0;
   std::unique_ptr<OffscreenContext> gl_;
   std::unique_ptr<MeshViewRenderer> r_;
 };

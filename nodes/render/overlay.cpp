@@ -525,9 +525,11 @@ void OverlayRenderer::draw_annotations(int W, int H, const EcgStrip* ecg, const 
   if (!text.phase_caption.empty()) canvas_.label(3 * s, 3 * s, text.phase_caption, s, white, shade);
   float y = 3 * s;
   for (const auto& w : text.warnings) {
-    const float tw = Canvas2D::text_width(w, s);
-    canvas_.label(std::max(3 * s, (W - tw) / 2), y, w, s, white, red);
-    y += Canvas2D::text_height(s) + 4 * s;
+    float ws = s;  // a smaller font for a warning wider than the image
+    while (ws > 1 && Canvas2D::text_width(w, ws) > W - 6 * ws) ws -= 1;
+    const float tw = Canvas2D::text_width(w, ws);
+    canvas_.label(std::max(3 * ws, (W - tw) / 2), y, w, ws, white, red);
+    y += Canvas2D::text_height(ws) + 4 * ws;
   }
   float ly = bottom - 3 * s - Canvas2D::text_height(s);
   for (auto it = text.lines.rbegin(); it != text.lines.rend(); ++it) {

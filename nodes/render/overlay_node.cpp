@@ -181,10 +181,6 @@ class Overlay final : public Node {
   ~Overlay() override { release(); }
 
   void process(Context& ctx) override {
-    if (!gl_) gl_ = std::make_unique<OffscreenContext>();
-    OffscreenContext::Current current(*gl_);
-    if (!renderer_) renderer_ = std::make_unique<OverlayRenderer>();
-
     const auto frame = ctx.in<XrayFrame>("frame");
     const auto phase = ctx.in<CardiacPhase>("phase");
     const Message& fm = ctx.input("frame");
@@ -197,10 +193,6 @@ class Overlay final : public Node {
     if (ctx.has_input("series")) series = ctx.in<MeshSeries>("series");
     std::shared_ptr<const Projection> proj;
     if (ctx.has_input("projection")) proj = ctx.in<Projection>("projection");
-    if (series && series != seen_series_) {
-      renderer_->set_series(series);
-      seen_series_ = series;
-    }
     int draw_phase = -1;
     if (!series) {
       text.warnings.push_back("NO MESH SERIES YET");
@@ -251,7 +243,7 @@ class Overlay final : public Node {
       }
       while (rpeaks_.size() > 64) rpeaks_.pop_front();
     }
-    if (phase->stale) text.warnings.push_back("ECG LOST: PHASE NOT SYNCHRONISED (FALLBACK)");
+    if (phase->stale) text.warnings.push_back("NO ECG SYNC: FALLBACK PHASE");
     if (ctx.has_input("ecg") && ecg_max_age_s_ > 0 && !history_.empty() &&
         t_frame - history_.last_end_s() > ecg_max_age_s_)
       text.warnings.push_back("ECG STALE: " + fmt("%.1f", t_frame - history_.last_end_s()) +
@@ -292,8 +284,15 @@ class Overlay final : public Node {
       for (auto r : rpeaks_) strip.rpeak_times_s.push_back(r * 1e-9);
     }
     std::vector<std::string> geo;
-    auto img = renderer_->render(*frame, proj.get(), draw_phase, style_,
-                                 draw_strip ? &strip : nullptr, text, &geo);
+    Image2D img;
+    run_on_gl_thread([&] {
+      if (!gl_) gl_ = std::make_unique<OffscreenContext>();
+      OffscreenContext::Current current(*gl_);
+      if (!renderer_) renderer_ = std::make_unique<OverlayRenderer>();
+      if (series) renderer_->set_series(series);  // uploads once per series
+      img = renderer_->render(*frame, proj.get(), draw_phase, style_, draw_strip ? &strip : nullptr,
+                              text, &geo);
+    });
     for (const auto& g : geo) warn_once(ctx, g);
     ctx.emit("image", std::make_shared<const Image2D>(std::move(img)));
   }
@@ -306,11 +305,14 @@ class Overlay final : public Node {
     last_warning_ = w;
   }
   void release() {
-    if (renderer_ && gl_) {
-      OffscreenContext::Current current(*gl_);
-      renderer_.reset();
-    }
-    gl_.reset();
+    if (!gl_) return;
+    run_on_gl_thread([&] {
+      if (renderer_) {
+        OffscreenContext::Current current(*gl_);
+        renderer_.reset();
+      }
+      gl_.reset();
+    });
   }
 
   OverlayStyle style_;
@@ -320,7 +322,6 @@ class Overlay final : public Node {
   std::size_t ecg_lead_ = 0;
   std::unique_ptr<OffscreenContext> gl_;
   std::unique_ptr<OverlayRenderer> renderer_;
-  std::shared_ptr<const MeshSeries> seen_series_;
   const void* last_ecg_ = nullptr;
   EcgHistory history_;
   std::deque<std::int64_t> rpeaks_;

@@ -65,25 +65,31 @@ class SliceView final : public Node {
     const auto lab = ctx.has_input("labels") ? ctx.in<LabelVolume>("labels") : nullptr;
     const auto cs = ctx.has_input("contours") ? ctx.in<ContourStack>("contours") : nullptr;
     if (!vol && !lab) return;  // nothing to cut a slice from yet
-    if (!gl_) gl_ = std::make_unique<OffscreenContext>();
-    OffscreenContext::Current current(*gl_);
-    if (!r_) r_ = std::make_unique<SliceViewRenderer>();
+    Image2D img;
     try {
-      ctx.emit("image",
-               std::make_shared<const Image2D>(r_->render(vol.get(), lab.get(), cs.get(), style_)));
+      run_on_gl_thread([&] {
+        if (!gl_) gl_ = std::make_unique<OffscreenContext>();
+        OffscreenContext::Current current(*gl_);
+        if (!r_) r_ = std::make_unique<SliceViewRenderer>();
+        img = r_->render(vol.get(), lab.get(), cs.get(), style_);
+      });
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(std::string("inputs 'volume'/'labels': ") + e.what());
     }
+    ctx.emit("image", std::make_shared<const Image2D>(std::move(img)));
   }
   void finish(Context&) override { release(); }
 
  private:
   void release() {
-    if (r_ && gl_) {
-      OffscreenContext::Current current(*gl_);
-      r_.reset();
-    }
-    gl_.reset();
+    if (!gl_) return;
+    run_on_gl_thread([&] {
+      if (r_) {
+        OffscreenContext::Current current(*gl_);
+        r_.reset();
+      }
+      gl_.reset();
+    });
   }
   SliceViewStyle style_;
   std::unique_ptr<OffscreenContext> gl_;

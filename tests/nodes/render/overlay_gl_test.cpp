@@ -2,6 +2,7 @@
 // (the registration node's Projection), golden images per mode, the phase drawn is the phase
 // given, window/level, one upload per series, stale warnings, and input errors.
 #include <catch2/catch.hpp>
+#include <thread>
 
 #include "core/graph/executor.hpp"
 #include "core/types/signals.hpp"
@@ -361,4 +362,27 @@ TEST_CASE("render.Overlay param errors are clear") {
   Params p(*d, json{{"color", "reddish"}}, ".");
   REQUIRE_THROWS_WITH(node->configure(p),
                       Catch::Contains("param 'color'") && Catch::Contains("\"reddish\""));
+}
+
+TEST_CASE("render.Overlay renders from whichever thread calls it (as TBB does)") {
+  const Projection p = carm_projection({{"width", 512}, {"height", 512}});
+  const auto series = test::moving_series(20, 1.0);
+  OverlayRun o(json{{"mode", "surface_outline"}});
+  o.n.ctx->set("series", series);
+  o.n.ctx->set("projection", std::make_shared<const Projection>(p));
+  EcgSamples e;
+  e.sample_rate_hz = 500;
+  e.leads = {"II"};
+  for (int k = 0; k < 40; ++k) {
+    std::thread t([&, k] {
+      e.first_sample = static_cast<std::uint64_t>(k) * 20;
+      e.t0_ns = k * 40'000'000LL;
+      e.samples = {std::vector<float>(20, static_cast<float>(k % 5) * 0.1f)};
+      o.n.ctx->set_input("ecg", test::message_of(std::make_shared<const EcgSamples>(e), e.t0_ns));
+      auto f = test::ramp_frame(512, 512, 8);
+      o.frame(f, phase_of(k % 20, 20), e.t0_ns + 30'000'000, static_cast<std::uint64_t>(k));
+    });
+    t.join();
+  }
+  CHECK(o.n.ctx->out<Image2D>("image").size() == 40);
 }
