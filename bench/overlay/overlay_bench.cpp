@@ -73,15 +73,21 @@ void main() { float g = texture(img, vec2(uv.x, 1.0 - uv.y)).r * 16.0; frag = ve
 int main(int argc, char** argv) {
   int frames = 300;
   std::string mode = "surface";
+  bool no_ecg = false, no_mesh = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
       frames = std::max(20, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--no-ecg"))
+      no_ecg = true;
+    else if (!std::strcmp(argv[i], "--no-mesh"))
+      no_mesh = true;
     else if (!std::strcmp(argv[i], "--mode") && i + 1 < argc)
       mode = argv[++i];
     else {
       std::fprintf(
           stderr,
-          "usage: bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline]\n");
+          "usage: bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] "
+          "[--no-ecg] [--no-mesh]\n");
       return 2;
     }
   }
@@ -173,7 +179,8 @@ int main(int argc, char** argv) {
       OverlayText text;
       text.phase_caption = "PHASE " + std::to_string(i % P) + "/20";
       ecg.now_s = 4.0 + 0.0667 * (i % 20);
-      Image2D img = r.render(fr[i % 8], &proj, i % P, style, &ecg, text);
+      Image2D img =
+          r.render(fr[i % 8], &proj, no_mesh ? -1 : i % P, style, no_ecg ? nullptr : &ecg, text);
       if (ms) ms->push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
       if (img.pixels.empty()) return;
     }
