@@ -278,6 +278,7 @@ void App::frame() {
   frame_ms_ = std::chrono::duration<double, std::milli>(now - last_frame_).count();
   last_frame_ = now;
   update_run_view();
+  const auto t_ui = std::chrono::steady_clock::now();
   ImGui_ImplOpenGL3_NewFrame();
   ImGui_ImplGlfw_NewFrame();
   ImGui::NewFrame();
@@ -288,6 +289,9 @@ void App::frame() {
     canvas_.set_status("");
   }
   ImGui::Render();
+  const auto t_render = std::chrono::steady_clock::now();
+  ui_ms_ = std::chrono::duration<double, std::milli>(t_render - t_ui).count();
+  vertices_ = ImGui::GetDrawData()->TotalVtxCount;
   int w = 0, h = 0;
   glfwGetFramebufferSize(window_, &w, &h);
   glViewport(0, 0, w, h);
@@ -299,6 +303,9 @@ void App::frame() {
     screenshot_.reset();
   }
   glfwSwapBuffers(window_);
+  render_ms_ =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_render)
+          .count();
   {
     std::string t = (procedure_ ? "cathflow procedure — " : "cathflow editor — ") + doc_.title();
     static std::string last;
@@ -399,7 +406,7 @@ EditResult App::action_save_as(const fs::path& file) {
   if (r) {
     add_recent(file);
     remove_recovery();
-    set_status("saved " + file.string());
+    set_status("saved " + file.string() + (r.message.empty() ? "" : " (" + r.message + ")"));
   } else {
     set_status("save failed: " + r.message);
   }

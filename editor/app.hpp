@@ -95,6 +95,11 @@ class App {
   bool procedure_mode() const { return procedure_; }
   GLFWwindow* window() const { return window_; }
   double last_frame_ms() const { return frame_ms_; }
+  /// Split of the last frame: building the UI (our code + ImGui, CPU) and rendering it (GL
+  /// draw + swap; with Mesa llvmpipe this is software rasterisation).
+  double last_ui_ms() const { return ui_ms_; }
+  double last_render_ms() const { return render_ms_; }
+  int last_vertex_count() const { return vertices_; }
   const AppOptions& options() const { return options_; }
   /// Run settings shown in the Run panel.
   struct RunSettings {
@@ -151,7 +156,8 @@ class App {
   bool procedure_ = false;
   std::chrono::steady_clock::time_point last_autosave_{};
   std::uint64_t autosaved_revision_ = 0;
-  double frame_ms_ = 0;
+  double frame_ms_ = 0, ui_ms_ = 0, render_ms_ = 0;
+  int vertices_ = 0;
   std::chrono::steady_clock::time_point last_frame_{};
   // Panel sizes (the splitters move them).
   float palette_w_ = 250, inspector_w_ = 340, bottom_h_ = 250;

@@ -346,7 +346,10 @@ void Canvas::draw_links(ImDrawList* dl, const Document& doc) {
   const ImVec2 vmin = origin_, vmax{origin_.x + size_.x, origin_.y + size_.y};
   const float thick = std::max(1.0f, 2.5f * zoom_);
   // Fewer segments when zoomed out: nobody sees the difference and it halves the vertices.
-  const int segments = zoom_ < 0.5f ? 8 : (zoom_ < 1.0f ? 16 : 24);
+  const int segments = zoom_ < 0.35f ? 4 : (zoom_ < 0.5f ? 8 : (zoom_ < 1.0f ? 16 : 24));
+  // Far out, anti-aliasing fringes are sub-pixel: skip them (a third of the vertices).
+  const ImDrawListFlags saved_flags = dl->Flags;
+  if (zoom_ < 0.35f) dl->Flags &= ~ImDrawListFlags_AntiAliasedLines;
   for (const auto& link : doc.graph().links()) {
     auto a = index_.find(link.from.node), b = index_.find(link.to.node);
     if (a == index_.end() || b == index_.end()) continue;
@@ -369,20 +372,37 @@ void Canvas::draw_links(ImDrawList* dl, const Document& doc) {
     dl->AddBezierCubic(p0, p1, p2, p3, col, sel ? thick * 1.8f : thick, segments);
     ++drawn_links_;
   }
+  dl->Flags = saved_flags;
 }
 
 void Canvas::draw_nodes(ImDrawList* dl, const Document& doc, const RunView& run) {
   ImFont* font = ImGui::GetFont();
   const float fs = ImGui::GetFontSize() * zoom_;
   const bool text = fs >= 6.0f;  // below this, text is unreadable: skip it (and its cost)
-  const float rounding = 5 * zoom_;
   const bool dragging_link = mode_ == Mode::LinkDrag || forced_target_.has_value();
+  // Level of detail: far out, a node is a few flat rectangles (no rounding, no port discs
+  // unless a link is being dragged), which keeps hundreds of nodes cheap to rasterise.
+  const bool far = zoom_ < 0.35f;
+  const float rounding = far ? 0 : 5 * zoom_;
   for (const auto& l : layout_) {
     if (!l.visible) continue;
     ++drawn_nodes_;
     const bool sel = selection_.count(l.node->id) > 0;
     const std::string category = l.decl ? l.decl->category() : "?";
     const ImU32 cat = l.decl ? category_color(category) : IM_COL32(150, 40, 40, 255);
+    if (far && !dragging_link) {
+      const ImVec2 hmax{l.max.x, l.min.y + NodeGeometry::kHeader * zoom_};
+      dl->AddRectFilled(l.min, l.max, IM_COL32(38, 40, 46, 240));
+      dl->AddRectFilled(l.min, hmax, cat);
+      if (sel) dl->AddRect(l.min, l.max, IM_COL32(255, 220, 90, 255), 0, 0, 2.0f);
+      const auto rit = run.find(l.node->id);
+      if (rit != run.end() && rit->second.state != NodeState::Idle) {
+        const float b = std::max(2.0f, 8 * zoom_);
+        const ImVec2 bmin{l.min.x + 4 * zoom_, l.max.y - 4 * zoom_ - b};
+        dl->AddRectFilled(bmin, {bmin.x + b, bmin.y + b}, state_color(rit->second.state));
+      }
+      continue;
+    }
     // Body, header.
     dl->AddRectFilled(l.min, l.max, IM_COL32(38, 40, 46, 240), rounding);
     const ImVec2 hmax{l.max.x, l.min.y + NodeGeometry::kHeader * zoom_};
@@ -420,7 +440,7 @@ void Canvas::draw_nodes(ImDrawList* dl, const Document& doc, const RunView& run)
             col = with_alpha(col, 70);
           }
         }
-        dl->AddCircleFilled(p, pr, col);
+        dl->AddCircleFilled(p, pr, col, far ? 6 : 0);
         if (text) {
           const ImVec2 ts = font->CalcTextSizeA(fs * 0.85f, 1e9f, 0, name.c_str());
           const ImVec2 tp = is_output ? ImVec2{p.x - pr - 4 * zoom_ - ts.x, p.y - ts.y / 2}
@@ -437,7 +457,7 @@ void Canvas::draw_nodes(ImDrawList* dl, const Document& doc, const RunView& run)
     const NodeState st = rep ? rep->state : NodeState::Idle;
     const float fy = l.max.y - NodeGeometry::kFooter * zoom_ * 0.5f;
     const ImVec2 badge{l.min.x + 10 * zoom_, fy};
-    dl->AddCircleFilled(badge, std::max(2.0f, 5 * zoom_), state_color(st));
+    dl->AddCircleFilled(badge, std::max(2.0f, 5 * zoom_), state_color(st), far ? 6 : 0);
     if (rep && st == NodeState::Running && rep->progress > 0) {
       const ImVec2 bmin{l.min.x + 4 * zoom_, l.max.y - 4 * zoom_};
       dl->AddRectFilled(bmin,

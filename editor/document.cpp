@@ -100,18 +100,47 @@ EditResult Document::save() {
 
 EditResult Document::save_as(const std::filesystem::path& file) {
   if (file.empty()) return EditResult::refused("no file name given");
+  namespace fs = std::filesystem;
   const auto old_file = file_;
-  const auto old_base = graph_.base_dir();
-  // The CLI resolves relative params against the new file's folder: so does the editor.
+  const Graph before = graph_;
+  std::error_code ec;
+  const fs::path old_base =
+      graph_.base_dir().empty() ? fs::current_path(ec) : fs::absolute(graph_.base_dir(), ec);
+  const fs::path new_base = fs::absolute(file, ec).parent_path();
+  // The CLI resolves relative params against the file's folder. A relative path param that
+  // names an existing file or folder from the old folder (and not from the new one) is
+  // rewritten so it keeps naming it; output paths (which do not exist yet) are left alone.
+  int rebased = 0;
+  if (old_base.lexically_normal() != new_base.lexically_normal()) {
+    for (auto& n : graph_.nodes()) {
+      const NodeDecl* d = NodeRegistry::instance().find(n.type);
+      if (!d) continue;
+      for (const auto& p : d->params) {
+        if (p.type != ParamType::Path) continue;
+        const json& v = n.params.contains(p.name) ? n.params[p.name] : p.default_value;
+        if (!v.is_string() || v.get<std::string>().empty()) continue;
+        const fs::path rel = v.get<std::string>();
+        if (rel.is_absolute() || !fs::exists(old_base / rel, ec) || fs::exists(new_base / rel, ec))
+          continue;
+        n.params[p.name] = (old_base / rel)
+                               .lexically_normal()
+                               .lexically_relative(new_base.lexically_normal())
+                               .string();
+        ++rebased;
+      }
+    }
+  }
   graph_.set_file(file);
-  graph_.set_base_dir(std::filesystem::absolute(file).parent_path());
+  graph_.set_base_dir(new_base);
   file_ = file;
   EditResult r = save();
   if (!r) {
+    graph_ = before;
     file_ = old_file;
-    graph_.set_file(old_file);
-    graph_.set_base_dir(old_base);
+    return r;
   }
+  if (rebased > 0)
+    r.message = std::to_string(rebased) + " relative path param(s) rewritten for the new folder";
   return r;
 }
 

@@ -207,3 +207,22 @@ TEST_CASE("procedure mode locks every edit", "[editor][document]") {
   CHECK_THAT(d.rename_node("add", "plus").message, Catch::Contains("locked"));
   CHECK(text(d) == before);
 }
+
+TEST_CASE("save-as elsewhere keeps relative paths naming the same files", "[editor][document]") {
+  const auto dir = test::temp_dir("editor_document_rebase");
+  std::filesystem::create_directories(dir / "a" / "data");
+  std::filesystem::create_directories(dir / "b" / "deeper");
+  test::run_command("echo x > " + test::shell_quote((dir / "a" / "data" / "rec.csv").string()));
+  Graph g;
+  g.add_node("poses", "devices.TrackingStream", json{{"path", "data/rec.csv"}});
+  save_graph(g, dir / "a" / "g.json");
+  Document d;
+  REQUIRE(d.open(dir / "a" / "g.json"));
+  EditResult r = d.save_as(dir / "b" / "deeper" / "g.json");
+  REQUIRE(r);
+  CHECK_THAT(r.message, Catch::Contains("1 relative path"));
+  CHECK(d.graph().find_node("poses")->params["path"] == "../../a/data/rec.csv");
+  LoadResult back = load_graph(dir / "b" / "deeper" / "g.json");
+  REQUIRE(back.ok());
+  CHECK(back.graph.find_node("poses")->params["path"] == "../../a/data/rec.csv");
+}
