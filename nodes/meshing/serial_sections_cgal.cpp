@@ -438,7 +438,8 @@ void repair_fans(DT3& dt, const std::vector<signed char>& side, IsContour is_con
 /// outside beyond the slice planes does not count), else the surface pinches there. The
 /// smallest component made only of free (2+2) tetrahedra is flipped until that holds. Returns
 /// the number of flips.
-std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side) {
+std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side,
+                            const std::vector<int>& poly) {
   using Cell = DT3::Cell_handle;
   std::size_t flips = 0;
   auto in_plane_hull = [&](Cell c) {  // an infinite cell beyond a slice plane
@@ -462,6 +463,16 @@ std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side) {
         return -1;
       };
       auto solid = [&](Cell c) { return !dt.is_infinite(c) && (c->info() & 1); };
+      // Tetrahedra standing on a slice-plane triangle at v meet, beyond the plane, the
+      // neighbour pair's, which match them (inside: solid, outside: not): they are connected.
+      std::vector<int> on_plane;
+      for (std::size_t k = 0; k < cells.size(); ++k) {
+        const Cell c = cells[k];
+        if (dt.is_infinite(c)) continue;
+        int cnt[2] = {0, 0};
+        for (int j = 0; j < 4; ++j) ++cnt[side[c->vertex(j)->info()]];
+        if (cnt[side[vh->info()]] == 3) on_plane.push_back(static_cast<int>(k));
+      }
       std::vector<int> comp(cells.size(), -1);
       std::vector<std::vector<int>> comps;
       std::vector<char> comp_solid;
@@ -484,6 +495,12 @@ std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side) {
             comp[n] = id;
             stack.push_back(n);
           }
+          if (std::find(on_plane.begin(), on_plane.end(), q) != on_plane.end())
+            for (int n : on_plane)
+              if (comp[n] < 0 && solid(cells[n]) == solid(c)) {
+                comp[n] = id;
+                stack.push_back(n);
+              }
         }
       }
       int ns = 0, nn = 0;
@@ -499,9 +516,33 @@ std::size_t repair_vertices(DT3& dt, const std::vector<signed char>& side) {
         if (all_free && (best < 0 || comps[id].size() < comps[best].size()))
           best = static_cast<int>(id);
       }
-      if (best < 0) break;
-      for (int q : comps[best]) cells[q]->info() = static_cast<signed char>(cells[q]->info() ^ 1);
-      flips += comps[best].size();
+      if (best >= 0) {
+        for (int q : comps[best]) cells[q]->info() = static_cast<signed char>(cells[q]->info() ^ 1);
+        flips += comps[best].size();
+        continue;
+      }
+      // Every such component holds a forced tetrahedron (e.g. a sliver triangle of a nearly
+      // straight contour with its apex here): grow the smallest one instead, flipping the free
+      // tetrahedra next to it, so it joins the rest of its kind. (Not at medial points, whose
+      // cones and roofs meet the plane as they should.)
+      if (poly[vh->info()] < 0) break;
+      int small = -1;
+      for (std::size_t id = 0; id < comps.size(); ++id)
+        if ((comp_solid[id] ? ns : nn) > 1 && (small < 0 || comps[id].size() < comps[small].size()))
+          small = static_cast<int>(id);
+      std::vector<int> grow;
+      for (int q : comps[small])
+        for (int i = 0; i < 4; ++i) {
+          if (cells[q]->vertex(i) == vh) continue;
+          const int n = index_of(cells[q]->neighbor(i));
+          if (n >= 0 && comp[n] != small && !dt.is_infinite(cells[n]) && (cells[n]->info() & 2))
+            grow.push_back(n);
+        }
+      std::sort(grow.begin(), grow.end());
+      grow.erase(std::unique(grow.begin(), grow.end()), grow.end());
+      if (grow.empty()) break;
+      for (int q : grow) cells[q]->info() = static_cast<signed char>(cells[q]->info() ^ 1);
+      flips += grow.size();
     }
   }
   return flips;
@@ -620,7 +661,7 @@ void reconstruct_pair(Slice& a, Slice& b, const PlaneFrame& f, bool medial, Outp
   };
   repair_fans(dt, side, is_contour, rep);
   for (int round = 0; round < 3; ++round) {
-    const std::size_t f = repair_vertices(dt, side);
+    const std::size_t f = repair_vertices(dt, side, poly);
     rep.repair_flips += f;
     if (!f) break;
     repair_fans(dt, side, is_contour, rep);
