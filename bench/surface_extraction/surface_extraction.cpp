@@ -6,8 +6,8 @@
 // vtkFlyingEdges3D / vtkMarchingCubes on the same volume. One run, one table.
 // Usage: bench_surface_extraction [--no-vtk] [--no-graph] [--sweep]
 // --sweep: instead of the table, the settings search behind the saved graph and the table's rows:
-// Delaunay over a grid of sigma x facet size x facet distance on both cases (phase 0), against
-// marching cubes on the same grey field.
+// Delaunay over a grid of threshold level x sigma x facet size x facet distance on both cases
+// (phase 0), against marching cubes on the same grey field.
 #include <unistd.h>
 
 #include <chrono>
@@ -130,11 +130,11 @@ struct Throughput {
 };
 
 // The settings search: Delaunay rows over sigma x size x distance for one case at phase 0.
-void sweep(const std::string& name, const phantom::PhantomOptions& o, std::vector<double> sigmas,
-           std::vector<double> sizes, std::vector<double> dists) {
+void sweep(const std::string& name, const phantom::PhantomOptions& o, std::vector<double> levels,
+           std::vector<double> sigmas, std::vector<double> sizes, std::vector<double> dists) {
   const phantom::HeartModel model(o);
   const Volume v = phantom::render_phase(model, 0);
-  for (double level : {560.0}) {  // the saved graphs' level
+  for (double level : levels) {
     const LabelVolume mask = lv_mask(model, 0, v, level);
     const meshing::SurfaceField grey = meshing::make_surface_field(mask, {}, &v, level);
     const Mesh mc = meshing::marching_cubes(grey.values.data(), grey.geom, grey.iso);
@@ -188,8 +188,9 @@ int main(int argc, char** argv) {
       iso.matrix = 160;
       iso.slices = 100;
       iso.spacing = {1, 1, 1};
-      sweep("1 mm isotropic", iso, {0.0, 0.5, 1.0, 1.5}, {6, 10}, {0.05, 0.1, 0.2, 0.3, 0.4});
-      sweep("1.5x1.5x8 mm", phantom::PhantomOptions{}, {1.5}, {6, 8, 10, 12}, {0.2, 0.3, 0.4});
+      sweep("1 mm isotropic", iso, {615, 560}, {0.0, 0.5, 1.0}, {6, 10}, {0.1, 0.2, 0.3, 0.4});
+      sweep("1.5x1.5x8 mm", phantom::PhantomOptions{}, {560}, {1.5}, {6, 8, 10, 12},
+            {0.2, 0.3, 0.4});
       return 0;
     }
   }
@@ -202,23 +203,32 @@ int main(int argc, char** argv) {
   struct Case {
     std::string name;
     phantom::PhantomOptions o;
+    double level = 560;               // threshold of the LV mask
     double sigma = 0, alt_sigma = 0;  // the Delaunay rows' field smoothing (mm), and a second
     meshing::DelaunayOptions dopt;
     std::string settings;  // where the Delaunay settings come from
   };
-  std::vector<Case> cases(2);
-  cases[0].name = "1 mm isotropic";
+  std::vector<Case> cases(3);
+  // 1 mm isotropic, thresholded midway between the LV blood pool (1000) and the myocardium around
+  // it (230): 615. Settings from the settings search (--sweep).
+  cases[0].name = "1 mm isotropic, level 615";
   cases[0].o.matrix = 160;
   cases[0].o.slices = 100;
   cases[0].o.spacing = {1, 1, 1};
   cases[0].o.phases = 20;
-  // From the settings search (--sweep): the best mean error within 10 % of MC's triangles is on
-  // the unsmoothed grey field (smoothing raises the error here: see the sigma 1 row).
-  cases[0].sigma = 0.0;
+  cases[0].level = 615;
+  cases[0].sigma = 0.5;
   cases[0].alt_sigma = 1.0;
   cases[0].dopt.facet_size_mm = 6;
-  cases[0].dopt.facet_distance_mm = 0.3;
+  cases[0].dopt.facet_distance_mm = 0.2;
   cases[0].settings = "sweep";
+  // The same at the saved graphs' level 560 (chosen for 8 mm slices, where the base cap borders
+  // darker tissue): the best mean within 10 % of MC's triangles is on the unsmoothed grey field.
+  cases[2] = cases[0];
+  cases[2].name = "1 mm isotropic, level 560";
+  cases[2].level = 560;
+  cases[2].sigma = 0.0;
+  cases[2].dopt.facet_distance_mm = 0.3;
   // The saved graph's own settings, read from graphs/contrast_enhanced.json.
   cases[1].name = "1.5x1.5x8 mm";
   {
@@ -247,7 +257,7 @@ int main(int argc, char** argv) {
     const phantom::HeartModel model(c.o);
     const int phase = 0;
     const Volume v = phantom::render_phase(model, phase);
-    const LabelVolume mask = lv_mask(model, phase, v);
+    const LabelVolume mask = lv_mask(model, phase, v, c.level);
     const double level = mask.source_level;
     meshing::FieldOptions fo;
     fo.sigma_mm = c.sigma;
@@ -277,13 +287,13 @@ int main(int argc, char** argv) {
     add_row(c.name, label, dl, model, phase, dl_ms);
     add_row(c.name, "MC + GH decimation", dec, model, phase, mc_ms + dec_ms);
     {
-      meshing::DelaunayOptions earlier = dopt;
-      earlier.facet_size_mm = 6;
-      earlier.facet_distance_mm = 0.2;
+      meshing::DelaunayOptions finer = dopt;
+      finer.facet_distance_mm = dopt.facet_distance_mm / 2;
       t0 = cpu_s();
-      const Mesh dc = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, earlier);
-      add_row(c.name, "Delaunay (finer: size 6, distance 0.2 mm)", dc, model, phase,
-              (cpu_s() - t0) * 1e3);
+      const Mesh dc = meshing::delaunay_surface(smooth.values, smooth.geom, smooth.iso, finer);
+      std::snprintf(label, sizeof label, "Delaunay (finer: same sigma and size, distance %.3g mm)",
+                    finer.facet_distance_mm);
+      add_row(c.name, label, dc, model, phase, (cpu_s() - t0) * 1e3);
       meshing::FieldOptions fo2;
       fo2.sigma_mm = c.alt_sigma;
       const meshing::SurfaceField s2 = meshing::make_surface_field(mask, fo2, &v, level);
