@@ -225,6 +225,8 @@ struct NodeRt {
   SimState sim_state = SimState::Running;
   std::int64_t sim_request = 0;
   bool sim_granted = false;
+  std::uint64_t burst_set = 0;  // the set (id) of the last granted message, 0 = none
+  std::int64_t burst_ts = 0;    // and its timestamp
 
   // Counters, one cache line per worker slot so that parallel firings of the same node do not
   // contend (the last slot is shared, for threads outside the arena).
@@ -331,7 +333,7 @@ struct Executor::Impl {
   }
 
   std::int64_t now() const { return simulated ? sim_now.load() : steady_ns() - t0; }
-  bool pace(NodeRt& n, std::int64_t ts);
+  bool pace(NodeRt& n, std::int64_t ts, const SetInfo& set);
   void run_live(tbb::task_arena& arena);
   void source_thread(NodeRt& n);
   void pump(NodeRt& n);
@@ -457,7 +459,9 @@ class ContextImpl final : public Context {
       throw std::logic_error("node '" + n_.id + "': emitted an empty message on '" +
                              n_.decl->outputs[o].name + "'");
     // Live sources are paced by the run clock: a message is released at its own timestamp.
-    if (ex_.live && f_ == nullptr && n_.decl->is_source && !ex_.pace(n_, meta.timestamp_ns)) return;
+    if (ex_.live && f_ == nullptr && n_.decl->is_source &&
+        !ex_.pace(n_, meta.timestamp_ns, meta.set))
+      return;
     m.timestamp_ns = meta.timestamp_ns;
     m.seq = meta.seq;
     m.set = meta.set;
@@ -811,7 +815,7 @@ void Executor::Impl::build_flow() {
 //   source whose next message has the smallest (timestamp, graph order), after the graph has
 //   drained the previous one. Outputs are then the same, message for message, at any thread count.
 
-bool Executor::Impl::pace(NodeRt& n, std::int64_t ts) {
+bool Executor::Impl::pace(NodeRt& n, std::int64_t ts, const SetInfo& set) {
   if (!simulated) {
     const auto until = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(t0 + ts));
     std::unique_lock lock(sim_mutex);
@@ -823,6 +827,11 @@ bool Executor::Impl::pace(NodeRt& n, std::int64_t ts) {
     return !(sources_stop || stopping);
   }
   std::unique_lock lock(sim_mutex);
+  // A burst: the members of one set (the phases of a cine series) that a source emits at the
+  // instant it was granted go out at once, without a drain between them, so they are processed in
+  // parallel as in a batch run. Set members are ordered by their index wherever it matters.
+  if (set.in_set() && n.burst_set == set.id && n.burst_ts == ts && n.burst_set != 0)
+    return !(sources_stop || stopping);
   n.sim_request = ts;
   n.sim_state = NodeRt::SimState::Waiting;
   sim_cv.notify_all();
@@ -830,6 +839,8 @@ bool Executor::Impl::pace(NodeRt& n, std::int64_t ts) {
   const bool granted = n.sim_granted;
   n.sim_granted = false;
   n.sim_state = NodeRt::SimState::Running;
+  n.burst_set = set.in_set() ? set.id : 0;
+  n.burst_ts = ts;
   return granted && !stopping;
 }
 

@@ -172,3 +172,25 @@ TEST_CASE("a latest input older than its max age is marked stale") {
   REQUIRE(by_seq[8] == "1");
   REQUIRE(by_seq[19] == "1");
 }
+
+TEST_CASE("simulated runs release a set emitted at one instant at once, processed in parallel") {
+  Graph g;
+  g.add_node("set", "test.ShuffledSet", json{{"n", 8}});
+  g.add_node("probe", "test.ConcurrencyProbe", json{{"ms", 40}});
+  g.add_node("collect", "test.SetCollector");
+  g.add_node("sink", "core.Sink", json{{"write", false}});
+  g.add_link("set.out", "probe.in");
+  g.add_link("probe.out", "collect.in");
+  g.add_link("collect.sum", "sink.in");
+  cathflow::test::g_probe_max = 0;
+  RunOptions o;
+  o.live = true;
+  o.clock = ClockKind::Simulated;
+  o.threads = 2;
+  Executor ex(g, o);
+  auto r = ex.run();
+  REQUIRE(r.status == RunStatus::Ok);
+  REQUIRE(values(ex, "sink") == std::vector<std::string>{"28"});  // 0 + 1 + ... + 7, once
+  // Without the burst rule each member waited for the graph to drain: never two at once.
+  REQUIRE(cathflow::test::g_probe_max.load() >= 2);
+}

@@ -1,6 +1,7 @@
 // Node types used only by the core tests (registered from test_nodes_support.cpp).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <mutex>
 #include <vector>
@@ -8,6 +9,9 @@
 #include "core/graph/node.hpp"
 
 namespace cathflow::test {
+
+/// test.ConcurrencyProbe: the most firings seen running at once (reset before a run).
+extern std::atomic<int> g_probe_max;
 
 /// test.SetCollector: collects a whole set of Int and records each firing.
 class SetCollector final : public Node {

@@ -106,6 +106,36 @@ class ShuffledSet final : public Node {
 };
 CATHFLOW_REGISTER_NODE(ShuffledSet);
 
+}  // namespace
+std::atomic<int> g_probe_max{0};
+namespace {
+// Parallel; records how many of its firings ran at the same time (each takes `ms`).
+std::atomic<int> g_probe_now{0};
+class ConcurrencyProbe final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.ConcurrencyProbe", "Forwards Int after `ms`; counts overlap.")
+        .input("in", "Int", "numbers")
+        .output("out", "Int", "numbers")
+        .param(ParamDecl::integer("ms", 30, "time per message").range(0, 10000))
+        .parallel();
+  }
+  void configure(const Params& p) override { ms_ = p.get_int("ms"); }
+  void process(Context& ctx) override {
+    const int now = ++g_probe_now;
+    int prev = g_probe_max.load();
+    while (now > prev && !g_probe_max.compare_exchange_weak(prev, now)) {
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(ms_));
+    --g_probe_now;
+    ctx.emit("out", ctx.input(0));
+  }
+
+ private:
+  std::int64_t ms_ = 30;
+};
+CATHFLOW_REGISTER_NODE(ConcurrencyProbe);
+
 class LatestJoin final : public Node {
  public:
   static NodeDecl declare() {
