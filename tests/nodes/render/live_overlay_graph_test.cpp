@@ -6,12 +6,18 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "core/graph/node.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow::test;
 
 TEST_CASE("graphs/live_overlay.json runs live on the simulated clock and writes the overlay") {
   CATHFLOW_REQUIRE_SHARED_DATA(xa, "xa/angio_0002.dcm");
+  for (const char* t : {"meshing.MarchingCubes", "segmentation.Threshold", "devices.XaPlayback"})
+    if (!cathflow::NodeRegistry::instance().find(t)) {
+      WARN("skipped: node type " << t << " is not built (CATHFLOW_NODE_FOLDERS)");
+      return;
+    }
   const auto out = temp_dir("graph_live_overlay");
   const auto r =
       cathflow_cli("run " + shell_quote((source_dir() / "graphs/live_overlay.json").string()) +
