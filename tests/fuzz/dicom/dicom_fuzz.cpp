@@ -1,14 +1,21 @@
 // libFuzzer target: the DICOM series assembler on DCMTK-parsed datasets (nodes/io/dicom_series).
-// The input is one DICOM file (Part 10 or a raw dataset). Its frames (one per image, or one per
+// The input is one DICOM file (Part 10 or a raw dataset), read by scan_dicom() through DCMTK's
+// file path exactly as a file on disk is (it is put in a memfd and opened as /proc/self/fd/N):
+// parse_dicom_buffer() is not used, because DCMTK cannot defer loading large elements from a
+// memory buffer, so a 2 KB input declaring a 1.6 GB element made it allocate 1.6 GB (found by
+// this target; files are read lazily and do not). Its frames (one per image, or one per
 // frame of an enhanced multi-frame file) are assembled alone and together with a shifted copy
 // (a second slice, then a second phase), and small series are decoded with load_volumes() —
 // strict and not, all slices and one. Every problem must be a std::runtime_error or
 // std::invalid_argument with a message — never a crash, hang, leak or anything else.
 #include <dcmtk/oflog/oflog.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "nodes/io/dicom_series.hpp"
@@ -48,10 +55,15 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  static const int fd = ::memfd_create("fuzz.dcm", 0);
+  if (fd < 0) return 0;
+  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, data, size, 0) != static_cast<ssize_t>(size))
+    return 0;
   std::vector<io::DicomFrame> frames;
   try {
-    bool non_image = false;
-    frames = io::parse_dicom_buffer(data, size, "fuzz.dcm", &non_image);
+    io::DicomScanOptions opt;
+    opt.strict = (size % 2) == 1;  // both: corrupt files skipped with a warning, or an error
+    frames = io::scan_dicom("/proc/self/fd/" + std::to_string(fd), opt).frames;
   } catch (const std::runtime_error&) {
     return 0;
   }
