@@ -225,6 +225,15 @@ void App::shutdown_window() {
 
 void App::update_run_view() {
   if (!runner_.running() && runner_.finished_runs() == seen_runs_ && !run_view_.empty()) return;
+  if (runner_.finished_runs() != seen_runs_) {
+    if (auto r = runner_.result())
+      set_status(
+          "run " + std::string(to_string(r->status)) + " in " +
+          std::to_string(static_cast<long>(r->wall_ms)) + " ms" +
+          (r->failed_node.empty() ? "" : ": node " + r->failed_node + " failed: " + r->message));
+    else if (!runner_.error().empty())
+      set_status("the run did not start: see the Run tab");
+  }
   seen_runs_ = runner_.finished_runs();
   run_view_.clear();
   for (auto& r : runner_.reports()) run_view_[r.id] = r;
