@@ -308,6 +308,13 @@ bool apply_sets(Graph& g, const std::vector<std::string>& sets, const std::strin
 }
 
 int run(const RunArgs& a) {
+  // Block SIGINT/SIGTERM first: one that arrives while the graph loads and the nodes configure
+  // stays pending and stops the run cleanly once it starts (instead of killing the process).
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
   auto loaded = load_graph(a.graph);
   if (!loaded.problems.empty()) {
     print_problems(loaded.problems);
@@ -377,12 +384,8 @@ int run(const RunArgs& a) {
     return 2;
   }
 
-  // SIGINT/SIGTERM: a dedicated thread waits for them and asks the executor to stop cleanly.
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGINT);
-  sigaddset(&set, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  // SIGINT/SIGTERM (blocked above): a dedicated thread waits for them and asks the executor to
+  // stop cleanly.
   std::atomic<bool> finished{false};
   std::atomic<int> got_signal{0};
   std::thread sig_thread([&] {

@@ -10,6 +10,7 @@
 
 #include "core/graph/executor.hpp"
 #include "core/nodes/basic_nodes.hpp"
+#include "test_nodes.hpp"
 
 using namespace cathflow;
 
