@@ -191,7 +191,7 @@ TEST_CASE("simulated runs release a set emitted at one instant at once, processe
   Executor ex(g, o);
   auto r = ex.run();
   REQUIRE(r.status == RunStatus::Ok);
-  REQUIRE(values(ex, "sink") == std::vector<std::string>{"28"});  // 0 + 1 + ... + 7, once
+  REQUIRE(values(ex, "sink") == std::vector<std::string>{"0:0:28"});  // seq 0, t 0: 0 + ... + 7
   // Without the burst rule each member waited for the graph to drain: never two at once.
   REQUIRE(cathflow::test::g_probe_max.load() >= 2);
 }
