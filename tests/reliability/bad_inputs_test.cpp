@@ -72,55 +72,74 @@ TEST_CASE(
   const json& templates = manifest.at("templates");
   const auto inputs_before = snapshot(kCorpus);
   const fs::path work = temp_dir("reliability_bad_inputs");
-  int n = 0;
+  struct Prepared {
+    json c;
+    std::string name, kind, segment;
+    std::vector<std::string> args;
+    fs::path out;
+    Child child;
+  };
+  std::vector<Prepared> all;
   std::map<std::string, int> per_kind;
   for (const json& c : manifest.at("cases")) {
-    const std::string name = c.at("name");
-    const std::string kind = c.at("kind");
-    ++per_kind[kind];
+    Prepared p;
+    p.c = c;
+    p.name = c.at("name");
+    p.kind = c.at("kind");
+    ++per_kind[p.kind];
     const std::string input = (kCorpus / c.at("input").get<std::string>()).string();
-    const std::string segment = "/cathflow-badin-" + std::to_string(::getpid()) + "-" + name;
-    if (c.contains("segment_from")) make_segment(segment, read_text(kCorpus / c.at("input")));
-    const fs::path out = work / name / "out";
-    fs::create_directories(out);
-    std::vector<std::string> args;
+    p.segment = "/cathflow-badin-" + std::to_string(::getpid()) + "-" + p.name;
+    p.out = work / p.name / "out";
+    fs::create_directories(p.out);
     if (c.contains("command")) {
-      for (const auto& a : substitute(c.at("command"), input, segment))
-        args.push_back(a.get<std::string>());
+      for (const auto& a : substitute(c.at("command"), input, p.segment))
+        p.args.push_back(a.get<std::string>());
     } else {
       const json graph =
-          substitute(templates.at(c.at("template").get<std::string>()), input, segment);
-      const fs::path g = work / name / "graph.json";
+          substitute(templates.at(c.at("template").get<std::string>()), input, p.segment);
+      const fs::path g = work / p.name / "graph.json";
       write_file_atomic(g, graph.dump(2) + "\n");
-      args = {"run", g.string()};
+      p.args = {"run", g.string()};
     }
-    if (!args.empty() && args[0] == "run") args.insert(args.end(), {"--out", out.string()});
-    const ChildResult r = run_cli(args, 0, 60);
-    if (c.contains("segment_from")) ::shm_unlink(segment.c_str());
-    INFO("case " << name << " (" << kind << "): cathflow " << [&] {
-      std::string s;
-      for (const auto& a : args) s += a + " ";
-      return s;
-    }() << "\n" << r.output);
-    std::vector<int> codes;
-    for (const auto& e : c.at("exit")) codes.push_back(e.get<int>());
-    CHECK(std::find(codes.begin(), codes.end(), r.exit_code) != codes.end());
-    CHECK_FALSE(crashed(r));
-    for (const auto& m : c.at("messages")) {
-      INFO("expected message: " << m.get<std::string>());
-      CHECK(r.output.find(m.get<std::string>()) != std::string::npos);
-    }
-    INFO("left in --out: " << files_under(out).size() << " files");
-    CHECK(files_under(out).empty());
-    ++n;
+    if (!p.args.empty() && p.args[0] == "run")
+      p.args.insert(p.args.end(), {"--out", p.out.string()});
+    all.push_back(std::move(p));
   }
+  // Four CLI runs at a time (each is mostly start-up: loading the node libraries).
+  for (std::size_t first = 0; first < all.size(); first += 4) {
+    const std::size_t last = std::min(all.size(), first + 4);
+    for (std::size_t i = first; i < last; ++i) {
+      if (all[i].c.contains("segment_from"))
+        make_segment(all[i].segment, read_text(kCorpus / all[i].c.at("input")));
+      all[i].child = start_cli(all[i].args, 0);
+    }
+    for (std::size_t i = first; i < last; ++i) {
+      Prepared& p = all[i];
+      const ChildResult r = wait_cli(p.child, 120);
+      if (p.c.contains("segment_from")) ::shm_unlink(p.segment.c_str());
+      std::string cmd;
+      for (const auto& a : p.args) cmd += a + " ";
+      INFO("case " << p.name << " (" << p.kind << "): cathflow " << cmd << "\n" << r.output);
+      std::vector<int> codes;
+      for (const auto& e : p.c.at("exit")) codes.push_back(e.get<int>());
+      CHECK(std::find(codes.begin(), codes.end(), r.exit_code) != codes.end());
+      CHECK_FALSE(crashed(r));
+      for (const auto& m : p.c.at("messages")) {
+        INFO("expected message: " << m.get<std::string>());
+        CHECK(r.output.find(m.get<std::string>()) != std::string::npos);
+      }
+      INFO("left in --out: " << files_under(p.out).size() << " files");
+      CHECK(files_under(p.out).empty());
+    }
+  }
+  const std::size_t n = all.size();
   CHECK(snapshot(kCorpus) == inputs_before);  // nothing written beside the inputs
   // Every kind of malformed input the issues name is represented.
   for (const char* k : {"graph", "dicom", "ecg", "calibration", "frame_header", "session"}) {
     INFO("kind " << k);
     CHECK(per_kind[k] >= 1);
   }
-  CHECK(n >= 30);
+  CHECK(n >= 30u);
 }
 
 TEST_CASE("The malformed graphs of tests/core/graph/bad_graphs fail cleanly through the CLI",
@@ -128,18 +147,28 @@ TEST_CASE("The malformed graphs of tests/core/graph/bad_graphs fail cleanly thro
   const fs::path dir = source_dir() / "tests" / "core" / "graph" / "bad_graphs";
   const json expected = json::parse(read_text(dir / "expected.json"));
   const fs::path work = temp_dir("reliability_bad_graphs");
-  int n = 0;
-  for (const auto& [file, messages] : expected.items()) {
-    if (file.starts_with("_")) continue;
-    const fs::path out = work / file;
-    fs::create_directories(out);
-    const ChildResult r = run_cli({"run", (dir / file).string(), "--out", out.string()}, 0, 60);
-    INFO(file << "\n" << r.output);
-    CHECK(r.exit_code == 2);
-    CHECK_FALSE(crashed(r));
-    for (const auto& m : messages) CHECK(r.output.find(m.get<std::string>()) != std::string::npos);
-    CHECK(files_under(out).empty());
-    ++n;
+  std::vector<std::pair<std::string, json>> cases;
+  for (const auto& [file, messages] : expected.items())
+    if (!file.starts_with("_")) cases.emplace_back(file, messages);
+  for (std::size_t first = 0; first < cases.size(); first += 4) {
+    const std::size_t last = std::min(cases.size(), first + 4);
+    std::vector<Child> children;
+    for (std::size_t i = first; i < last; ++i) {
+      const fs::path out = work / cases[i].first;
+      fs::create_directories(out);
+      children.push_back(
+          start_cli({"run", (dir / cases[i].first).string(), "--out", out.string()}, 0));
+    }
+    for (std::size_t i = first; i < last; ++i) {
+      const ChildResult r = wait_cli(children[i - first], 120);
+      INFO(cases[i].first << "\n" << r.output);
+      CHECK(r.exit_code == 2);
+      CHECK_FALSE(crashed(r));
+      for (const auto& m : cases[i].second)
+        CHECK(r.output.find(m.get<std::string>()) != std::string::npos);
+      CHECK(files_under(work / cases[i].first).empty());
+    }
   }
-  CHECK(n >= 30);
+  const std::size_t n = cases.size();
+  CHECK(n >= 30u);
 }
