@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# The main job (README): installs the packages, builds, and runs the main pipeline headless on
-# the built-in phantom (the contrast-enhanced path: phantom cine MRI -> threshold -> adaptive
-# Delaunay surfaces -> metrics against the ground truth -> a 20-phase mesh series), leaving
-# everything in out/main-job/.
+# The main job (README): installs the packages, builds, and runs the whole simulated procedure on
+# the built-in phantom — `cathflow run graphs/procedure.json --out out/main-job` — leaving the mesh
+# series, the overlay video and key frames, and report.html / report.json in out/main-job/.
+# CATHFLOW_OUT changes the output folder; extra arguments go to `cathflow run` (e.g. --set ...).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
-./scripts/build.sh -DCATHFLOW_BUILD_TESTS=OFF -DCATHFLOW_BUILD_BENCH=OFF
-graph=${CATHFLOW_MAIN_GRAPH:-graphs/contrast_enhanced.json}
+./scripts/build.sh -DCATHFLOW_BUILD_TESTS=OFF -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF
+graph=${CATHFLOW_MAIN_GRAPH:-graphs/procedure.json}
 out=${CATHFLOW_OUT:-out/main-job}
 mkdir -p "$out"
-build/bin/cathflow run "$graph" --out "$out" --report "$out/report.json"
-echo "main job: outputs and report.json in $out/"
+build/bin/cathflow run "$graph" --out "$out" "$@"
+echo "main job: open $out/report.html (figures as data in $out/report.json)"
