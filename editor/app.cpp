@@ -384,6 +384,15 @@ EditResult App::action_open(const fs::path& file) {
   }
   canvas_.clear_selection();
   canvas_.frame_all(doc_);
+  {
+    // The graph's own "run" section (as `cathflow run` reads it) sets the Run panel.
+    const RunOptions ro = run_options_of(doc_.graph());
+    if (ro.live) {
+      run_settings.simulated = ro.clock == ClockKind::Simulated;
+      run_settings.duration_s = ro.duration_s;
+    }
+    if (ro.threads > 0) run_settings.threads = ro.threads;
+  }
   add_recent(file);
   remove_recovery();
   set_status(problems.empty()
@@ -432,6 +441,11 @@ void App::action_redo() {
 }
 
 EditResult App::action_run(bool live, double duration_s) {
+  // A graph saved to run live (its "run" section) runs live from "Run" too, as on the CLI.
+  if (!live && run_options_of(doc_.graph()).live) {
+    live = true;
+    duration_s = run_settings.duration_s;
+  }
   RunOptions o;
   o.threads = run_settings.threads;
   if (!run_settings.out_dir.empty()) {

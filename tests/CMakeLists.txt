@@ -38,6 +38,9 @@ foreach(folder io segmentation meshing registration devices render report)
 endforeach()
 # Tests of the saved graphs, the CLI tools and the editor: tests/<folder>/*_test.cpp.
 foreach(extra graphs apps editor reliability)
+  if(extra STREQUAL "editor" AND NOT TARGET cathflow-editor)
+    continue()  # CATHFLOW_BUILD_EDITOR=OFF
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${extra})
     set(CATHFLOW_TEST_LIBS "")
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${extra}/deps.cmake)
