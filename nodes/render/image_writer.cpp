@@ -11,6 +11,7 @@
 #include "core/graph/graph_io.hpp"
 #include "core/graph/node.hpp"
 #include "core/types/image.hpp"
+#include "nodes/render/image_cv.hpp"
 
 namespace cathflow {
 namespace {
@@ -38,24 +39,9 @@ class ImageWriter final : public Node {
   void process(Context& ctx) override {
     if (count_++ % every_ != 0) return;
     const auto img = ctx.in<Image2D>("image");
-    if (img->width <= 0 || img->height <= 0 ||
-        img->pixels.size() != static_cast<std::size_t>(img->width) * img->height * img->channels)
-      throw std::runtime_error("image " + std::to_string(ctx.input(0).seq) + ": expected " +
-                               std::to_string(img->width) + "x" + std::to_string(img->height) +
-                               "x" + std::to_string(img->channels) + " bytes, found " +
-                               std::to_string(img->pixels.size()));
-    int type = img->channels == 1 ? CV_8UC1 : img->channels == 3 ? CV_8UC3 : CV_8UC4;
-    if (img->channels != 1 && img->channels != 3 && img->channels != 4)
-      throw std::runtime_error("image: expected 1, 3 or 4 channels, found " +
-                               std::to_string(img->channels));
-    cv::Mat m(img->height, img->width, type, const_cast<std::uint8_t*>(img->pixels.data()));
-    cv::Mat bgr;
-    if (img->channels == 3)
-      cv::cvtColor(m, bgr, cv::COLOR_RGB2BGR);
-    else if (img->channels == 4)
-      cv::cvtColor(m, bgr, cv::COLOR_RGBA2BGRA);
-    else
-      bgr = m;
+    render::check_image_layout(*img, "image " + std::to_string(ctx.input(0).seq));
+    // PNG keeps grey as grey and RGBA with its alpha.
+    const cv::Mat bgr = render::image_to_bgr(*img, /*keep_alpha=*/true);
     std::vector<std::uint8_t> png;
     if (!cv::imencode(".png", bgr, png)) throw std::runtime_error("PNG encoding failed");
     std::filesystem::path dir = folder_;

@@ -13,6 +13,7 @@
 
 #include "core/graph/node.hpp"
 #include "core/types/image.hpp"
+#include "nodes/render/image_cv.hpp"
 
 namespace cathflow::render {
 namespace {
@@ -54,28 +55,14 @@ class VideoWriter final : public Node {
   void process(Context& ctx) override {
     if (count_++ % every_ != 0) return;
     const auto img = ctx.in<Image2D>("image");
-    if (img->width <= 0 || img->height <= 0 ||
-        img->pixels.size() != static_cast<std::size_t>(img->width) * img->height * img->channels)
-      throw std::runtime_error("image " + std::to_string(ctx.input(0).seq) + ": expected " +
-                               std::to_string(img->width) + "x" + std::to_string(img->height) +
-                               "x" + std::to_string(img->channels) + " bytes, found " +
-                               std::to_string(img->pixels.size()));
-    if (img->channels != 1 && img->channels != 3 && img->channels != 4)
-      throw std::runtime_error("image: expected 1, 3 or 4 channels, found " +
-                               std::to_string(img->channels));
+    render::check_image_layout(*img, "image " + std::to_string(ctx.input(0).seq));
     if (!writer_) open(ctx, img->width, img->height);
     if (img->width != width_ || img->height != height_)
       throw std::runtime_error("image " + std::to_string(ctx.input(0).seq) + ": expected " +
                                std::to_string(width_) + "x" + std::to_string(height_) +
                                " (the first frame's size), found " + std::to_string(img->width) +
                                "x" + std::to_string(img->height));
-    const int type = img->channels == 1 ? CV_8UC1 : img->channels == 3 ? CV_8UC3 : CV_8UC4;
-    cv::Mat m(img->height, img->width, type, const_cast<std::uint8_t*>(img->pixels.data()));
-    cv::Mat bgr;
-    cv::cvtColor(m, bgr,
-                 img->channels == 1   ? cv::COLOR_GRAY2BGR
-                 : img->channels == 3 ? cv::COLOR_RGB2BGR
-                                      : cv::COLOR_RGBA2BGR);
+    const cv::Mat bgr = render::image_to_bgr(*img, /*keep_alpha=*/false);
     writer_->write(bgr);
     ++written_;
   }
