@@ -1002,7 +1002,7 @@ void decode_file(const std::string& file, const std::vector<const DicomFrame*>& 
   if (bits != 8 && bits != 16 && bits != 32)
     throw std::runtime_error(file + ": BitsAllocated (0028,0100) is " + std::to_string(bits) +
                              ", expected 8, 16 or 32");
-  if (stored == 0 || stored > bits || high + 1 < stored)
+  if (stored == 0 || stored > bits || high + 1 < stored || high >= bits)
     throw std::runtime_error(file + ": BitsStored (0028,0101) " + std::to_string(stored) +
                              " / HighBit (0028,0102) " + std::to_string(high) +
                              " do not fit BitsAllocated " + std::to_string(bits));
