@@ -34,15 +34,26 @@ const json& goal(const json& rep, const std::string& id) {
 
 TEST_CASE("graphs/procedure.json runs the whole procedure and writes the report") {
   for (const char* folder : {"nodes_io", "nodes_render", "nodes_report", "nodes_devices"})
-    if (!std::filesystem::exists(binary_dir() / "lib" / (std::string("libcathflow_") + folder + ".so"))) {
+    if (!std::filesystem::exists(binary_dir() / "lib" /
+                                 (std::string("libcathflow_") + folder + ".so"))) {
       WARN("skipped: this build lacks " << folder);
       return;
     }
   const auto out = temp_dir("procedure_graph");
   const auto t0 = std::chrono::steady_clock::now();
-  const auto r = cathflow_cli("run " + shell_quote((source_dir() / "graphs/procedure.json").string()) +
-                              " --out " + shell_quote(out.string()) + " --report " +
-                              shell_quote((out / "run.json").string()));
+  // glibc's checking allocator (when installed) turns a double free anywhere in the process into
+  // an abort: the run once double-freed EGL thread state at exit (render nodes calling EGL from
+  // TBB workers), which plain malloc noticed only sometimes. Not under ASan (it has its own).
+  std::string env;
+#if !defined(__SANITIZE_ADDRESS__)
+  const char* debug_malloc = "/lib/x86_64-linux-gnu/libc_malloc_debug.so.0";
+  if (std::filesystem::exists(debug_malloc))
+    env = std::string("LD_PRELOAD=") + debug_malloc + " MALLOC_CHECK_=3 ";
+#endif
+  const auto r = run_command(env + shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
+                             shell_quote((source_dir() / "graphs/procedure.json").string()) +
+                             " --out " + shell_quote(out.string()) + " --report " +
+                             shell_quote((out / "run.json").string()));
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   INFO(r.output.substr(r.output.size() > 4000 ? r.output.size() - 4000 : 0));
   REQUIRE(r.exit_code == 0);
@@ -57,9 +68,8 @@ TEST_CASE("graphs/procedure.json runs the whole procedure and writes the report"
   REQUIRE(std::filesystem::exists(out / "truth.json"));
   const std::string html = read_text(out / "report.html");
   REQUIRE_THAT(html, Catch::Contains("data:image/png;base64,"));
-  for (const char* png : {"volume_curve.png", "surfaces.png", "fig_series.png",
-                          "fig_filter_0.png", "fig_filter_2.png", "fig_filter_4.png",
-                          "overlay_keyframe_1.png"})
+  for (const char* png : {"volume_curve.png", "surfaces.png", "fig_series.png", "fig_filter_0.png",
+                          "fig_filter_2.png", "fig_filter_4.png", "overlay_keyframe_1.png"})
     REQUIRE(std::filesystem::file_size(out / "report_files" / png) > 2000);
   // Nothing half-written left behind.
   for (const auto& e : std::filesystem::recursive_directory_iterator(out)) {
