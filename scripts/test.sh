@@ -46,8 +46,9 @@ fi
 
 if has asan; then
   t=$(date +%s)
-  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Release -DCATHFLOW_SANITIZE=address \
-    -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF >/dev/null
+  run "asan configure" cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Release \
+    -DCATHFLOW_SANITIZE=address -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF \
+    -DCATHFLOW_BUILD_EDITOR=OFF
   run "asan build" cmake --build build-asan -j "${CATHFLOW_JOBS:-$(nproc)}"
   stage_done "asan build" "$t"
   t=$(date +%s)
@@ -61,9 +62,9 @@ fi
 
 if has tsan; then
   t=$(date +%s)
-  cmake -S . -B build-tsan-ci -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCATHFLOW_SANITIZE=thread \
-    -DCATHFLOW_NODE_FOLDERS="io;devices" -DCATHFLOW_BUILD_RENDER=OFF -DCATHFLOW_BUILD_BENCH=OFF \
-    -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF >/dev/null
+  run "tsan configure" cmake -S . -B build-tsan-ci -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCATHFLOW_SANITIZE=thread -DCATHFLOW_NODE_FOLDERS="io;devices" -DCATHFLOW_BUILD_RENDER=OFF \
+    -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF
   run "tsan build" cmake --build build-tsan-ci -j "${CATHFLOW_JOBS:-$(nproc)}" \
     --target cathflow core_graph_tests nodes_devices_tests nodes_io_tests
   stage_done "tsan build" "$t"
