@@ -24,10 +24,11 @@ cmake -S . -B "$bdir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF >/dev/null
 cmake --build "$bdir" -j "${CATHFLOW_JOBS:-$(nproc)}" --target fuzzers
 shared=$root/../shared/data
-status=0
-for t in "${targets[@]}"; do
-  work=$bdir/corpus/$t
-  art=$bdir/artifacts/$t
+# Each target in its own function; CATHFLOW_FUZZ_PARALLEL (default: the number of cores) run at
+# once, so CI's six 60-second runs take three minutes on two cores.
+fuzz_one() {
+  local t=$1
+  local work=$bdir/corpus/$t art=$bdir/artifacts/$t
   mkdir -p "$work" "$art"
   seeds=("$root/tests/fuzz/$t/corpus")
   opts=(-max_len=65536)
@@ -56,9 +57,17 @@ for t in "${targets[@]}"; do
       >"$bdir/$t.log" 2>&1; then
     echo "FUZZ FAILURE in $t (input kept in $art/):"
     tail -n 60 "$bdir/$t.log"
-    status=1
-  else
-    grep -E "stat::number_of_executed_units|cov:" "$bdir/$t.log" | tail -n 2
+    return 1
   fi
+  grep -E "stat::number_of_executed_units|cov:" "$bdir/$t.log" | tail -n 2 || true
+}
+parallel=${CATHFLOW_FUZZ_PARALLEL:-$(nproc)}
+status=0
+pids=()
+for t in "${targets[@]}"; do
+  while [ "$(jobs -rp | wc -l)" -ge "$parallel" ]; do sleep 1; done
+  fuzz_one "$t" &
+  pids+=($!)
 done
+for p in "${pids[@]}"; do wait "$p" || status=1; done
 exit $status

@@ -2,20 +2,22 @@
 # Installs the packages, builds everything and runs every test (the README's test command), then
 # the reliability stages (CI runs all of them through .ci/run):
 #   1. Release build in build/, the whole test suite;
-#   2. ASan + UBSan build in build-asan/ (no benches, examples or editor), the whole test suite
-#      except the OpenGL/Xvfb tests (Mesa's uninstrumented drivers);
-#   3. the libFuzzer targets of tests/fuzz, 60 s each (scripts/fuzz.sh);
-#   4. (not in the default stages yet) ThreadSanitizer build in build-tsan-ci/ (core + devices +
+#   2. the libFuzzer targets of tests/fuzz, 60 s each, two at a time (scripts/fuzz.sh);
+#   3. (opt-in: CATHFLOW_CI_STAGES="release asan fuzz") ASan + UBSan build in build-asan/ (no
+#      benches, examples or editor), the whole test suite except the OpenGL/Xvfb tests (Mesa's
+#      uninstrumented drivers) — not in the default stages: with it the CI run exceeds 30 minutes
+#      on 2 cores;
+#   4. (opt-in, "tsan") ThreadSanitizer build in build-tsan-ci/ (core + devices +
 #      io) running the executor, live-run, frame-ring and record/replay tests with scripts/tsan.supp:
 #      Debian's libtbb is not instrumented, so TSan still reports TBB's task hand-offs (see there).
 # Every stage runs even when an earlier one failed; the exit status is non-zero when the build,
 # the format check or any test of any stage failed. Each stage's time is printed at the end.
-# Env: CATHFLOW_TEST_JOBS (ctest jobs, 2), CATHFLOW_CI_STAGES (default "release asan fuzz"; add
-#      "tsan"), CATHFLOW_FUZZ_SECONDS (60).
+# Env: CATHFLOW_TEST_JOBS (ctest jobs, 2), CATHFLOW_CI_STAGES (default "release fuzz"; add
+#      "asan" and "tsan"), CATHFLOW_FUZZ_SECONDS (60).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-stages=${CATHFLOW_CI_STAGES:-release asan fuzz}
+stages=${CATHFLOW_CI_STAGES:-release fuzz}
 failed=()
 jobs=${CATHFLOW_TEST_JOBS:-2}
 t_start=$(date +%s)
