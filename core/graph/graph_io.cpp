@@ -141,6 +141,12 @@ LoadResult graph_from_json_text(const std::string& text, const std::filesystem::
     add("", "JSON syntax error at line " + std::to_string(line) + ", column " +
                 std::to_string(col) + ": " + what);
     return r;
+  } catch (const json::exception& e) {
+    // e.g. out_of_range 406: a number too large for a double (found by tests/fuzz/graph).
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    add("", "invalid JSON: " + what);
+    return r;
   }
   if (!j.is_object()) {
     add("", "expected a JSON object with format, version, nodes and links, found " + kind(j));
