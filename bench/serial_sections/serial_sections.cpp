@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "core/phantom/phantom_model.hpp"
+#include "core/phantom/phantom_sections.hpp"
 #include "core/types/contour.hpp"
 #include "core/types/mesh.hpp"
 #include "nodes/meshing/contour_filter.hpp"
@@ -33,37 +34,6 @@ namespace {
 
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-/// The LV blood pool cut by `slices` short-axis planes evenly spread from apex to base (slab
-/// centres), n points per section, in patient mm.
-ContourStack lv_stack(const phantom::HeartModel& m, int phase, int slices, int n) {
-  const phantom::PhaseShape& s = m.shape(phase);
-  const double apex = s.lv_blood.centre.z - s.lv_blood.semi_axes.z, len = s.base_z - apex;
-  ContourStack st;
-  st.phase_index = phase;
-  st.phase_count = m.phase_count();
-  const Vec3 nz = normalized(m.to_patient({0, 0, 1}) - m.to_patient({0, 0, 0}));
-  for (int k = 0; k < slices; ++k) {
-    const double zh = apex + (k + 0.5) * len / slices;
-    const double w = (zh - s.lv_blood.centre.z) / s.lv_blood.semi_axes.z;
-    const double f = std::sqrt(1 - w * w);
-    ContourSlice sl;
-    sl.slice_index = k;
-    sl.origin = m.to_patient({s.lv_blood.centre.x, s.lv_blood.centre.y, zh});
-    sl.normal = nz;
-    Contour ct;
-    ct.label = "lv_endo";
-    for (int i = 0; i < n; ++i) {
-      const double t = 2 * M_PI * i / n;
-      ct.samples.push_back(
-          m.to_patient({s.lv_blood.centre.x + s.lv_blood.semi_axes.x * f * std::cos(t),
-                        s.lv_blood.centre.y + s.lv_blood.semi_axes.y * f * std::sin(t), zh}));
-    }
-    sl.contours.push_back(std::move(ct));
-    st.slices.push_back(std::move(sl));
-  }
-  return st;
 }
 
 }  // namespace
@@ -79,7 +49,7 @@ int main(int argc, char** argv) {
   std::vector<ContourStack> stacks;
   std::size_t slices = 0;
   for (int p = 0; p < np; ++p) {
-    stacks.push_back(lv_stack(model, p, 12, n));
+    stacks.push_back(phantom::lv_sections_even(model, p, 12, n));
     slices += stacks.back().slices.size();
   }
   std::vector<Mesh> meshes(np);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/phantom/phantom_model.hpp"
+#include "core/phantom/phantom_sections.hpp"
 #include "core/types/contour.hpp"
 #include "core/types/mesh.hpp"
 #include "nodes/meshing/cgal_ops.hpp"
@@ -82,36 +83,10 @@ inline ContourStack phantom_lv_stack(const phantom::HeartModel& m, int phase, in
   return st;
 }
 
-/// The phantom's LV blood pool at `phase` cut by `slices` short-axis planes spread evenly from
-/// apex to base (the slab centres of a stack planned to cover the LV), n points per section.
+/// The phantom's LV cut by `slices` evenly spread short-axis planes (core/phantom).
 inline ContourStack phantom_lv_stack_even(const phantom::HeartModel& m, int phase, int slices,
                                           int n = 96) {
-  const phantom::PhaseShape& s = m.shape(phase);
-  const double apex = s.lv_blood.centre.z - s.lv_blood.semi_axes.z, len = s.base_z - apex;
-  ContourStack st;
-  st.phase_index = phase;
-  st.phase_count = m.phase_count();
-  const Vec3 nz = normalized(m.to_patient({0, 0, 1}) - m.to_patient({0, 0, 0}));
-  for (int k = 0; k < slices; ++k) {
-    const double zh = apex + (k + 0.5) * len / slices;
-    const double w = (zh - s.lv_blood.centre.z) / s.lv_blood.semi_axes.z;
-    const double f = std::sqrt(1 - w * w);
-    ContourSlice sl;
-    sl.slice_index = k;
-    sl.origin = m.to_patient({s.lv_blood.centre.x, s.lv_blood.centre.y, zh});
-    sl.normal = nz;
-    Contour ct;
-    ct.label = "lv_endo";
-    for (int i = 0; i < n; ++i) {
-      const double t = 2 * M_PI * i / n;
-      ct.samples.push_back(
-          m.to_patient({s.lv_blood.centre.x + s.lv_blood.semi_axes.x * f * std::cos(t),
-                        s.lv_blood.centre.y + s.lv_blood.semi_axes.y * f * std::sin(t), zh}));
-    }
-    sl.contours.push_back(std::move(ct));
-    st.slices.push_back(std::move(sl));
-  }
-  return st;
+  return phantom::lv_sections_even(m, phase, slices, n);
 }
 
 /// Closed, 2-manifold, consistently oriented, outward (positive volume), no self-intersection.
