@@ -1193,7 +1193,10 @@ RunResult Executor::run() {
   // TBB's pool has hardware - 1 workers by default; a live run wants `conc` of them.
   std::optional<tbb::global_control> workers;
   if (I.live) workers.emplace(tbb::global_control::max_allowed_parallelism, conc + 1);
-  tbb::task_arena arena(conc, I.live ? 0 : 1);
+  // One thread: reserve no slot either. TBB gives an arena of one reserved slot and no worker
+  // slot an extra worker as soon as a task is enqueued ("mandatory concurrency"), so a batch run
+  // asked for 1 thread would run sources and their parallel_for on 2.
+  tbb::task_arena arena(conc, (I.live || conc == 1) ? 0 : 1);
   I.arena = &arena;
   arena.execute([&] { I.build_flow(); });
   if (I.live) I.run_live(arena);
