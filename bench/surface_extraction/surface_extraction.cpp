@@ -35,6 +35,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// The 1-minute load average (/proc/loadavg), printed beside the figures: the machine is shared.
+double load_average() {
+  std::ifstream f("/proc/loadavg");
+  double l = -1;
+  f >> l;
+  return l;
+}
+
 double cpu_s() {
   timespec t{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
@@ -392,9 +400,9 @@ int main(int argc, char** argv) {
       "\nbench/surface_extraction — LV blood pool of the enhanced phantom (phase 0), errors "
       "vs the analytic surface (area-weighted samples, 1/mm^2)\n");
   std::printf(
-      "machine: %u hardware threads, shared with other engineers compiling; CPU times are "
-      "thread CPU time\n\n",
-      std::thread::hardware_concurrency());
+      "machine: %u hardware threads, shared with other engineers compiling (1-minute load "
+      "average %.2f); CPU times are thread CPU time\n\n",
+      std::thread::hardware_concurrency(), load_average());
   std::printf(
       "| case | method | triangles | tri %% of MC | mean err mm | max err mm | min angle deg "
       "| volume err %% | components | CPU ms |\n|---|---|---|---|---|---|---|---|---|---|\n");
@@ -410,6 +418,21 @@ int main(int argc, char** argv) {
                 mc_ref ? 100.0 * r.triangles / mc_ref : 100.0, r.mean, r.max, r.min_angle,
                 r.vol_err, r.components, r.ms);
   }
+  // Marching cubes' error on the grey field of a case (for the note on the threshold level).
+  auto mc_mean = [&](const char* case_name) {
+    for (const Row& q : rows)
+      if (q.case_name == case_name && q.method == "MC (grey field)") return q.mean;
+    return 0.0;
+  };
+  std::printf(
+      "\nThe 1 mm goal row is level 615, midway between the LV blood (1000) and the myocardium "
+      "that\nwalls it (230): the level where a partial-volume voxel is half blood, so the "
+      "iso-surface sits on\nthe true wall. At the saved graphs' level 560 (chosen for the 8 mm "
+      "slices, whose base cap borders\ndarker tissue) the iso-surface itself lies outside the "
+      "wall: marching cubes' own error grows\n(grey field %.3f -> %.3f mm here), and the finer "
+      "Delaunay row shows whether resolution closes\nthe gap to MC or the level's bias "
+      "dominates.\n",
+      mc_mean("1 mm isotropic, level 615"), mc_mean("1 mm isotropic, level 560"));
   std::printf("\n| speed | value | goal |\n|---|---|---|\n");
   std::printf(
       "| Delaunay per phase, one core (20 phases, 1.5x1.5x8 mm, field + mesh) | %.3f s CPU "
