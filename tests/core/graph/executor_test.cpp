@@ -105,6 +105,26 @@ TEST_CASE("RunOptions::threads runs in an arena of that size with the same outpu
   REQUIRE(one.size() == 500);
 }
 
+TEST_CASE("RunOptions::threads bounds a batch source's own parallel_for: 1 thread means one") {
+  // TBB gives an arena of one reserved slot an extra worker once a task is enqueued (mandatory
+  // concurrency); the executor must not let that turn --threads 1 into two threads.
+  Graph g;
+  g.add_node("src", "test.ParallelSource", json{{"count", 4}});
+  g.add_node("sink", "core.Sink");
+  g.add_link("src.out", "sink.in");
+  for (int threads : {1, 2}) {
+    INFO("threads " << threads);
+    RunOptions o;
+    o.threads = threads;
+    Executor ex(g, o);
+    REQUIRE(ex.run().status == RunStatus::Ok);
+    if (threads == 1)
+      CHECK(test::g_source_threads.load() == 1);
+    else
+      CHECK(test::g_source_threads.load() <= 2);
+  }
+}
+
 TEST_CASE("fan-out shares the payload: the same pointer reaches every branch") {
   Graph g;
   g.add_node("src", "core.Counter", json{{"count", 50}});

@@ -12,6 +12,8 @@ namespace cathflow::test {
 
 /// test.ConcurrencyProbe: the most firings seen running at once (reset before a run).
 extern std::atomic<int> g_probe_max;
+// How many distinct threads ran the last test.ParallelSource run's parallel_for bodies.
+extern std::atomic<int> g_source_threads;
 
 /// test.SetCollector: collects a whole set of Int and records each firing.
 class SetCollector final : public Node {

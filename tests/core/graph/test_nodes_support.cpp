@@ -1,9 +1,13 @@
 // Node types used only by the core tests: a thrower, a set collector, a shuffled set source, a
 // queue+latest join, and a node with enum and vec3 params.
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
+#include <mutex>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -135,6 +139,42 @@ class ConcurrencyProbe final : public Node {
   std::int64_t ms_ = 30;
 };
 CATHFLOW_REGISTER_NODE(ConcurrencyProbe);
+
+}  // namespace
+std::atomic<int> g_source_threads{0};
+namespace {
+// A source whose generate() runs a tbb::parallel_for (as io.Phantom renders phases): records how
+// many distinct threads ran its bodies, so a test can check RunOptions::threads bounds it.
+class ParallelSource final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.ParallelSource", "Emits `count` Ints, each after a parallel_for.")
+        .output("out", "Int", "numbers")
+        .param(ParamDecl::integer("count", 4, "messages").range(1, 1000))
+        .source();
+  }
+  void configure(const Params& p) override {
+    count_ = p.get_int("count");
+    next_ = 0;
+    g_source_threads = 0;
+  }
+  bool generate(Context& ctx) override {
+    std::mutex m;
+    tbb::parallel_for(0, 32, [&](int) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      std::lock_guard l(m);
+      ids_.insert(std::this_thread::get_id());
+    });
+    g_source_threads = static_cast<int>(ids_.size());
+    ctx.emit("out", std::make_shared<const std::int64_t>(next_));
+    return ++next_ < count_;
+  }
+
+ private:
+  std::int64_t count_ = 4, next_ = 0;
+  std::set<std::thread::id> ids_;
+};
+CATHFLOW_REGISTER_NODE(ParallelSource);
 
 class LatestJoin final : public Node {
  public:
