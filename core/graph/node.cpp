@@ -113,45 +113,43 @@ int NodeDecl::output_index(std::string_view name) const {
   return -1;
 }
 
-NodeDecl&& NodeDecl::input(std::string name, std::string port_type, std::string doc_text,
-                           InputPolicy policy) && {
+namespace {
+// The fields every input builder sets; each builder adds its own.
+InputDecl make_input(std::string name, std::string port_type, std::string doc_text,
+                     InputPolicy policy) {
   InputDecl d;
   d.name = std::move(name);
   d.type = std::move(port_type);
   d.doc = std::move(doc_text);
   d.policy = policy;
-  inputs.push_back(std::move(d));
+  return d;
+}
+}  // namespace
+
+NodeDecl&& NodeDecl::input(std::string name, std::string port_type, std::string doc_text,
+                           InputPolicy policy) && {
+  inputs.push_back(make_input(std::move(name), std::move(port_type), std::move(doc_text), policy));
   return std::move(*this);
 }
 NodeDecl&& NodeDecl::optional_input(std::string name, std::string port_type, std::string doc_text,
                                     InputPolicy policy) && {
-  InputDecl d;
-  d.name = std::move(name);
-  d.type = std::move(port_type);
-  d.doc = std::move(doc_text);
-  d.policy = policy;
+  InputDecl d = make_input(std::move(name), std::move(port_type), std::move(doc_text), policy);
   d.optional = true;
   inputs.push_back(std::move(d));
   return std::move(*this);
 }
 NodeDecl&& NodeDecl::latest_input(std::string name, std::string port_type, std::string doc_text,
                                   double max_age_s) && {
-  InputDecl d;
-  d.name = std::move(name);
-  d.type = std::move(port_type);
-  d.doc = std::move(doc_text);
-  d.policy = InputPolicy::Latest;
+  InputDecl d =
+      make_input(std::move(name), std::move(port_type), std::move(doc_text), InputPolicy::Latest);
   d.max_age_s = max_age_s;
   inputs.push_back(std::move(d));
   return std::move(*this);
 }
 NodeDecl&& NodeDecl::bounded_input(std::string name, std::string port_type, std::string doc_text,
                                    std::size_t capacity, FullPolicy when_full) && {
-  InputDecl d;
-  d.name = std::move(name);
-  d.type = std::move(port_type);
-  d.doc = std::move(doc_text);
-  d.policy = InputPolicy::Queue;
+  InputDecl d =
+      make_input(std::move(name), std::move(port_type), std::move(doc_text), InputPolicy::Queue);
   d.capacity = capacity;
   d.when_full = when_full;
   inputs.push_back(std::move(d));
@@ -159,11 +157,8 @@ NodeDecl&& NodeDecl::bounded_input(std::string name, std::string port_type, std:
 }
 NodeDecl&& NodeDecl::collect_input(std::string name, std::string port_type,
                                    std::string doc_text) && {
-  InputDecl d;
-  d.name = std::move(name);
-  d.type = std::move(port_type);
-  d.doc = std::move(doc_text);
-  d.policy = InputPolicy::Queue;
+  InputDecl d =
+      make_input(std::move(name), std::move(port_type), std::move(doc_text), InputPolicy::Queue);
   d.collect_set = true;
   inputs.push_back(std::move(d));
   return std::move(*this);
