@@ -72,13 +72,13 @@ void QrsDetector::push(std::span<const float> samples, std::vector<QrsDetection>
 void QrsDetector::step(double x, std::vector<QrsDetection>& out) {
   const std::uint64_t n = n_;
   // The filters start from the first sample's level, so a DC offset causes no start transient.
-  if (n == 0) offset_ = x;
+  if (n == start_) offset_ = x;
   const double bp = lp_.step(hp_.step(x - offset_));
   // Five-point derivative on samples dk_ apart: (2x[n] + x[n-k] - x[n-3k] - 2x[n-4k]) / 8.
   const std::size_t hs = bp_hist_small_.size();
   bp_hist_small_[n % hs] = bp;
   auto back = [&](int k) {
-    return n >= static_cast<std::uint64_t>(k) ? bp_hist_small_[(n - k) % hs] : 0.0;
+    return n >= start_ + static_cast<std::uint64_t>(k) ? bp_hist_small_[(n - k) % hs] : 0.0;
   };
   const double d = (2 * bp + back(dk_) - back(3 * dk_) - 2 * back(4 * dk_)) / 8.0;
   const double sq = d * d;
@@ -125,7 +125,8 @@ void QrsDetector::step(double x, std::vector<QrsDetection>& out) {
 }
 
 double QrsDetector::slope_at(std::uint64_t peak) const {
-  const std::uint64_t lo = peak >= static_cast<std::uint64_t>(win_) ? peak - win_ : 0;
+  const std::uint64_t lo =
+      std::max(peak >= static_cast<std::uint64_t>(win_) ? peak - win_ : 0, start_);
   double m = 0;
   for (std::uint64_t i = lo; i <= peak && i < n_; ++i) m = std::max(m, hist(dabs_, i));
   return m;
@@ -140,7 +141,7 @@ QrsDetector::Peak QrsDetector::make_peak(std::uint64_t index, double value) cons
 std::uint64_t QrsDetector::fiducial(std::uint64_t peak, double& position) const {
   // The QRS lies in the integration window ending at the peak (plus the derivative's delay).
   const auto span = static_cast<std::uint64_t>(win_ + 2 * dk_);
-  const std::uint64_t oldest = n_ > mask_ ? n_ - mask_ : 0;
+  const std::uint64_t oldest = std::max(n_ > mask_ ? n_ - mask_ : 0, start_);
   std::uint64_t lo = peak >= span ? peak - span : 0;
   lo = std::max(lo, oldest);
   std::uint64_t best = peak;
@@ -235,6 +236,25 @@ void QrsDetector::finish(std::vector<QrsDetection>& out) {
   }
 }
 
+void QrsDetector::resume_after_gap(std::uint64_t missing) {
+  if (learning_) throw std::logic_error("QRS detector: resume_after_gap during the learning phase");
+  n_ += missing;
+  start_ = n_;
+  hp_ = Biquad::butter_highpass(cfg_.band_low_hz, fs_);
+  lp_ = Biquad::butter_lowpass(cfg_.band_high_hz, fs_);
+  std::fill(bp_hist_small_.begin(), bp_hist_small_.end(), 0.0);
+  std::fill(sq_ring_.begin(), sq_ring_.end(), 0.0);
+  mwi_sum_ = 0;
+  mwi_prev_ = 0;
+  rising_ = false;
+  cand_max_ = 0;
+  // The last QRS before the gap no longer bounds refractory, T-wave or search-back decisions,
+  // and no interval is measured across the gap; the levels and RR averages stay.
+  have_qrs_ = false;
+  last_truncated_ = false;
+  noise_since_qrs_.clear();
+}
+
 void QrsDetector::classify(const Peak& p, std::vector<QrsDetection>& out) {
   if (have_qrs_ && p.index < last_qrs_ + refractory_) return;  // refractory: ignore
   if (p.value > thr1_) {
@@ -269,14 +289,14 @@ void QrsDetector::accept(const Peak& p, bool search_back, std::vector<QrsDetecti
     }
   }
   have_qrs_ = true;
-  last_truncated_ = p.fid == 0;
+  last_truncated_ = p.fid == start_;
   last_qrs_ = p.index;
   last_slope_ = p.slope;
   // Search-back candidates after this QRS (beyond its refractory period) stay candidates.
   std::erase_if(noise_since_qrs_, [&](const Peak& q) { return q.index < p.index + refractory_; });
-  // A QRS cut by the start of the stream (its extreme is the very first sample) has its R wave
-  // before the record: it sets the detector's state but is not reported.
-  if (p.fid == 0) return;
+  // A QRS cut by the start of the stream or of a stretch after a gap (its extreme is the very
+  // first sample) has its R wave before it: it sets the detector's state but is not reported.
+  if (p.fid == start_) return;
   QrsDetection d;
   d.sample = p.fid;
   d.position = p.fid_pos;

@@ -24,6 +24,12 @@
 // record is short — devices.RPeakDetector does this for records shorter than 10 s, such as the
 // 3.2 s ECG strip embedded in an X-ray cine), the learning phase spans the whole record and
 // finish() makes the decisions at its end.
+//
+// Gaps (an ECG lead unplugged, a device that drops out): resume_after_gap() skips the samples
+// that never came and restarts the filters, the integration and the peak finder from the next
+// sample, as at the start of a stream, but keeps the learned signal/noise levels and RR averages
+// (same patient, same lead), so beats are detected again from the first QRS after the gap, with
+// no new learning phase. No R-R interval is measured across the gap.
 #pragma once
 
 #include <cstdint>
@@ -77,6 +83,11 @@ class QrsDetector {
   void push(std::span<const float> samples, std::vector<QrsDetection>& out);
   /// End of the stream: completes a learning phase that has not ended yet.
   void finish(std::vector<QrsDetection>& out);
+  /// `missing` samples never came (a gap): the next pushed sample is sample samples_seen() +
+  /// missing. Restarts the filters from it but keeps the learned levels and RR averages (see the
+  /// file comment). Only after the learning phase (learning() false); throws std::logic_error
+  /// otherwise.
+  void resume_after_gap(std::uint64_t missing);
 
   std::uint64_t samples_seen() const { return n_; }
   bool learning() const { return learning_; }
@@ -115,7 +126,8 @@ class QrsDetector {
   // Ring buffers of the raw, band-passed and |derivative| signals (for fiducials and slopes).
   std::vector<float> raw_, bp_, dabs_;
   std::uint64_t mask_ = 0;
-  std::uint64_t n_ = 0;  // samples seen
+  std::uint64_t n_ = 0;      // samples seen
+  std::uint64_t start_ = 0;  // first sample of the current gap-free stretch (0 until a gap)
 
   // Peak finder on the integrated signal.
   bool rising_ = false;

@@ -26,8 +26,13 @@ class RPeakDetector final : public Node {
                "seconds initialise the thresholds; the beats in it are decided at its end. When "
                "the input blocks form a set (a finite record) shorter than `short_record_s`, the "
                "learning phase spans the whole record and every decision is made at its end "
-               "(e.g. the 3.2 s ECG strip of an X-ray cine). A gap in the sample numbers or a "
-               "change of sample rate restarts the detector (with a warning).")
+               "(e.g. the 3.2 s ECG strip of an X-ray cine). A gap in the sample numbers (an "
+               "unplugged lead, a device drop-out) of at most `max_gap_s` after the learning "
+               "phase: the detector resumes at the next block with its learned thresholds and "
+               "RR (no new learning phase, no R-R interval across the gap; a warning says so), "
+               "so beats are detected again from the first QRS after the gap. A longer gap, a "
+               "gap during learning, samples going backwards or a change of sample rate "
+               "restart the detector with a new learning phase (with a warning).")
         .input("ecg", "EcgSamples", "consecutive ECG blocks (one or more leads)")
         .output("rpeaks", "RPeak",
                 "one event per detected R wave; the message timestamp is the decision time")
@@ -43,6 +48,11 @@ class RPeakDetector final : public Node {
         .param(ParamDecl::real("refractory_s", 0.2, "no second QRS within this time")
                    .range(0.1, 0.5)
                    .with_unit("s"))
+        .param(ParamDecl::real("max_gap_s", 60,
+                               "longest gap in the samples across which the detector keeps its "
+                               "learned thresholds (0 = always restart)")
+                   .range(0, 3600)
+                   .with_unit("s"))
         .param(ParamDecl::real("searchback_factor", 1.66,
                                "search back when no QRS came within this many regular RRs")
                    .range(1.1, 3));
@@ -54,6 +64,7 @@ class RPeakDetector final : public Node {
     short_record_s_ = p.get_float("short_record_s");
     refractory_s_ = p.get_float("refractory_s");
     searchback_ = p.get_float("searchback_factor");
+    max_gap_s_ = p.get_float("max_gap_s");
   }
 
   void process(Context& ctx) override {
@@ -66,6 +77,17 @@ class RPeakDetector final : public Node {
       throw std::runtime_error("input 'ecg': sample rate: expected > 0 Hz, found " +
                                std::to_string(blk->sample_rate_hz));
     const auto& x = blk->samples[lead_];
+    if (det_ && blk->sample_rate_hz == det_->config().sample_rate_hz &&
+        blk->first_sample > next_sample_ && !det_->learning() &&
+        static_cast<double>(blk->first_sample - next_sample_) / blk->sample_rate_hz <= max_gap_s_) {
+      const std::uint64_t missing = blk->first_sample - next_sample_;
+      ctx.warn("ECG gap: samples " + std::to_string(next_sample_) + ".." +
+               std::to_string(blk->first_sample - 1) + " (" +
+               std::to_string(static_cast<double>(missing) / blk->sample_rate_hz) +
+               " s) missing; the detector resumes with its learned thresholds");
+      det_->resume_after_gap(missing);
+      next_sample_ = blk->first_sample;
+    }
     if (det_ && (blk->sample_rate_hz != det_->config().sample_rate_hz ||
                  blk->first_sample != next_sample_)) {
       ctx.warn("ECG discontinuity (expected sample " + std::to_string(next_sample_) + " at " +
@@ -128,7 +150,8 @@ class RPeakDetector final : public Node {
   }
 
   std::size_t lead_ = 0;
-  double learning_s_ = 2, short_record_s_ = 10, refractory_s_ = 0.2, searchback_ = 1.66;
+  double learning_s_ = 2, short_record_s_ = 10, refractory_s_ = 0.2, searchback_ = 1.66,
+         max_gap_s_ = 60;
   std::optional<QrsDetector> det_;
   std::vector<QrsDetection> out_;
   std::uint64_t next_sample_ = 0, base_sample_ = 0, seq_ = 0;

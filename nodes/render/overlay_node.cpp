@@ -2,12 +2,14 @@
 // for that frame drawn over it through the registration's projection, an ECG strip with R-peak
 // markers and the current phase, and plain warnings when ECG, frames or tracking are stale.
 // Drawing is in overlay.hpp (shared with the editor); this file holds the node, the ECG history
-// and the staleness rules.
+// and the staleness rules. Each frame's warnings also go out as JSON on `status`, so what the
+// image says can be logged, recorded and checked without reading pixels.
 #include <cmath>
 #include <cstdio>
 #include <deque>
 #include <limits>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "core/graph/node.hpp"
 #include "core/types/geometry.hpp"
@@ -111,9 +113,17 @@ class Overlay final : public Node {
                         "ECG blocks for the strip (newest held; blocks not seen leave gaps)")
         .optional_input("rpeaks", "RPeak", "detected R-peaks, marked on the strip (newest held)")
         .optional_input("pose", "Pose",
-                        "the tracked pose behind the projection: 'valid' false or older than "
-                        "tracking_max_age_s shows a tracking warning")
+                        "the tracked pose behind the projection: 'valid' false (tracking lost) "
+                        "or older than tracking_max_age_s (stale) shows a tracking warning "
+                        "and freezes the mesh at the last projection that came while tracking "
+                        "was good (projections arriving meanwhile are not used)")
         .output("image", "Image2D", "the composed frame, RGB 8 bit, the frame's size")
+        .output("status", "String",
+                "per frame, what the image shows, as JSON: {\"t_s\" frame time, \"seq\", "
+                "\"phase\", \"phase_count\", \"phase_stale\" (fallback phase), "
+                "\"drawn_phase\" (-1 = no mesh), \"tracking\" (\"ok\", \"lost\", "
+                "\"stale\" or \"none\" without a pose), \"projection_t_s\" (time of the "
+                "projection drawn with; null = none), \"warnings\" (the red texts, in order)}")
         .param(ParamDecl::choice("mode", "surface",
                                  {"surface", "wireframe", "outline", "surface_outline"},
                                  "how the mesh is drawn: translucent lit surface, triangle edges, "
@@ -192,7 +202,38 @@ class Overlay final : public Node {
     std::shared_ptr<const MeshSeries> series;
     if (ctx.has_input("series")) series = ctx.in<MeshSeries>("series");
     std::shared_ptr<const Projection> proj;
-    if (ctx.has_input("projection")) proj = ctx.in<Projection>("projection");
+    std::int64_t proj_t_ns = 0;
+    if (ctx.has_input("projection")) {
+      proj = ctx.in<Projection>("projection");
+      proj_t_ns = ctx.input("projection").timestamp_ns;
+    }
+    // Tracking: lost (pose not valid) or stale (pose too old) freezes the mesh at the last
+    // projection that came while tracking was good.
+    const char* tracking = "none";
+    std::string tracking_warning;
+    if (ctx.has_input("pose")) {
+      const auto pose = ctx.in<Pose>("pose");
+      const double age = t_frame - ctx.input("pose").timestamp_ns * 1e-9;
+      tracking = "ok";
+      if (!pose->valid) {
+        tracking = "lost";
+        tracking_warning = "TRACKING LOST: POSE FROZEN";
+      } else if (tracking_max_age_s_ > 0 && age > tracking_max_age_s_) {
+        tracking = "stale";
+        tracking_warning = "TRACKING STALE: " + fmt("%.1f", age) + " S OLD, POSE FROZEN";
+      }
+    } else if (proj && tracking_max_age_s_ > 0) {
+      const double age = t_frame - proj_t_ns * 1e-9;
+      if (age > tracking_max_age_s_)
+        tracking_warning = "TRACKING STALE: " + fmt("%.1f", age) + " S OLD";
+    }
+    if (std::string_view(tracking) == "ok" || std::string_view(tracking) == "none") {
+      held_proj_ = proj;
+      held_proj_t_ns_ = proj_t_ns;
+    } else if (held_proj_) {
+      proj = held_proj_;
+      proj_t_ns = held_proj_t_ns_;
+    }
     int draw_phase = -1;
     if (!series) {
       text.warnings.push_back("NO MESH SERIES YET");
@@ -261,19 +302,8 @@ class Overlay final : public Node {
     have_prev_frame_ = true;
     prev_frame_s_ = t_frame;
 
-    // Tracking.
-    if (ctx.has_input("pose")) {
-      const auto pose = ctx.in<Pose>("pose");
-      const double age = t_frame - ctx.input("pose").timestamp_ns * 1e-9;
-      if (!pose->valid)
-        text.warnings.push_back("TRACKING LOST");
-      else if (tracking_max_age_s_ > 0 && age > tracking_max_age_s_)
-        text.warnings.push_back("TRACKING STALE: " + fmt("%.1f", age) + " S OLD");
-    } else if (proj && tracking_max_age_s_ > 0) {
-      const double age = t_frame - ctx.input("projection").timestamp_ns * 1e-9;
-      if (age > tracking_max_age_s_)
-        text.warnings.push_back("TRACKING STALE: " + fmt("%.1f", age) + " S OLD");
-    }
+    // Tracking (decided above, with the projection).
+    if (!tracking_warning.empty()) text.warnings.push_back(tracking_warning);
 
     EcgStrip strip;
     const bool draw_strip = show_ecg_ && !history_.empty();
@@ -295,6 +325,19 @@ class Overlay final : public Node {
     });
     for (const auto& g : geo) warn_once(ctx, g);
     ctx.emit("image", std::make_shared<const Image2D>(std::move(img)));
+    {
+      nlohmann::ordered_json st;
+      st["t_s"] = t_frame;
+      st["seq"] = fm.seq;
+      st["phase"] = phase->phase_index;
+      st["phase_count"] = phase->phase_count;
+      st["phase_stale"] = phase->stale;
+      st["drawn_phase"] = draw_phase;
+      st["tracking"] = tracking;
+      st["projection_t_s"] = proj ? nlohmann::ordered_json(proj_t_ns * 1e-9) : nullptr;
+      st["warnings"] = text.warnings;
+      ctx.emit("status", std::make_shared<const std::string>(st.dump()));
+    }
   }
 
   void finish(Context&) override { release(); }
@@ -328,6 +371,8 @@ class Overlay final : public Node {
   bool have_prev_frame_ = false;
   double prev_frame_s_ = 0;
   std::string last_warning_;
+  std::shared_ptr<const Projection> held_proj_;  // the last projection while tracking was good
+  std::int64_t held_proj_t_ns_ = 0;
 };
 CATHFLOW_REGISTER_NODE(Overlay);
 
