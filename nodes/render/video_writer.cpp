@@ -3,8 +3,21 @@
 // The video is written under a temporary name in the destination folder (same extension, so
 // OpenCV picks the same container) and renamed to its final name when the run finishes: a crash
 // or a full disk never leaves a truncated video under the final name.
+//
+// Write errors: OpenCV's FFmpeg writer drops them silently, so the node checks for itself. Every
+// 30 frames it looks at the temporary file against the disk's free space and the process's file
+// size limit (RLIMIT_FSIZE); at the end it reads the finished file back and counts its frames.
+// A full disk, a size limit reached or a file with fewer frames than were written fails the node
+// with the file's name and the system's reason; the temporary file is removed and an earlier
+// video under the final name is left as it was.
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <opencv2/imgproc.hpp>
@@ -24,7 +37,12 @@ class VideoWriter final : public Node {
     return NodeDecl("render.VideoWriter",
                     "Writes each Nth image into one video file (OpenCV; written under a "
                     "temporary name and renamed when the run finishes). The path is relative to "
-                    "the run's --out folder. All frames must have the size of the first.")
+                    "the run's --out folder. All frames must have the size of the first. A full "
+                    "disk, the file size limit or an unwritable folder fails the node with the "
+                    "file's name and the system's reason (checked every 30 frames and by "
+                    "reading the finished file back: it must hold every frame written); nothing "
+                    "is left under the final name or the temporary one, and an earlier video "
+                    "under the final name stays as it was.")
         .input("image", "Image2D", "frames to write (1, 3 or 4 channels, 8 bit)")
         .param(ParamDecl::path("path", "overlay.avi",
                                "output file, relative to --out (absolute paths are kept); the "
@@ -65,20 +83,36 @@ class VideoWriter final : public Node {
     const cv::Mat bgr = render::image_to_bgr(*img, /*keep_alpha=*/false);
     writer_->write(bgr);
     ++written_;
+    if (written_ % 30 == 0) check_room();
   }
 
   void finish(Context& ctx) override {
+    if (failed_) return;  // the error was reported; the temporary file is gone
     if (!writer_) {
       if (count_ == 0) ctx.warn("no frames arrived: no video written");
       return;
     }
     writer_->release();
     writer_.reset();
+    check_room();
+    // Read the file back: every frame written must be in it.
+    std::uint64_t frames = 0;
+    {
+      cv::VideoCapture cap(tmp_.string(), cv::CAP_FFMPEG);
+      if (cap.isOpened())
+        while (cap.grab()) ++frames;
+    }
+    if (frames != written_)
+      fail("the finished file holds " + std::to_string(frames) + " of the " +
+           std::to_string(written_) + " frames written (" + write_probe() + ")");
     std::error_code ec;
     std::filesystem::rename(tmp_, final_, ec);
-    if (ec)
+    if (ec) {
+      std::filesystem::remove(tmp_, ec);
+      failed_ = true;
       throw std::runtime_error("cannot rename " + tmp_.string() + " to " + final_.string() + ": " +
                                ec.message());
+    }
     ctx.info(final_.string() + ": " + std::to_string(written_) + " frames, " +
              std::to_string(width_) + "x" + std::to_string(height_) + ", " + codec_);
   }
@@ -92,6 +126,46 @@ class VideoWriter final : public Node {
   }
 
  private:
+  // Throws (after removing the temporary file) naming the final file and the reason.
+  [[noreturn]] void fail(const std::string& why) {
+    if (writer_) writer_->release();
+    writer_.reset();
+    std::error_code ec;
+    std::filesystem::remove(tmp_, ec);
+    failed_ = true;
+    throw std::runtime_error("cannot write video " + final_.string() + ": " + why +
+                             "; nothing written under that name");
+  }
+
+  // The system's reason a further write would fail, from appending one byte to the temporary
+  // file (it is removed afterwards), or a note that writing still works.
+  std::string write_probe() const {
+    const int fd = ::open(tmp_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+    if (fd < 0) return std::string("cannot reopen it: ") + std::strerror(errno);
+    const char b = 0;
+    const ssize_t n = ::write(fd, &b, 1);
+    const int err = errno;
+    ::close(fd);
+    if (n == 1) return "the encoder or the disk lost data";
+    return std::string("writing fails: ") + std::strerror(err);
+  }
+
+  // The temporary file against the disk's free space and the file size limit.
+  void check_room() {
+    struct stat st {};
+    if (::stat(tmp_.c_str(), &st) != 0)
+      fail(std::string("the temporary file ") + tmp_.string() +
+           " is gone: " + std::strerror(errno));
+    rlimit lim{};
+    if (::getrlimit(RLIMIT_FSIZE, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY &&
+        static_cast<rlim_t>(st.st_size) >= lim.rlim_cur)
+      fail("the file reached the size limit of " + std::to_string(lim.rlim_cur) +
+           " bytes (File too large)");
+    struct statvfs vfs {};
+    if (::statvfs(tmp_.parent_path().c_str(), &vfs) == 0 && vfs.f_bavail == 0)
+      fail("the disk is full (No space left on device)");
+  }
+
   void open(Context& ctx, int w, int h) {
     std::filesystem::path p = path_;
     if (p.is_relative()) {
@@ -100,15 +174,32 @@ class VideoWriter final : public Node {
                                  "') but the run has no --out folder");
       p = ctx.out_dir() / p;
     }
-    if (!p.parent_path().empty()) std::filesystem::create_directories(p.parent_path());
     final_ = p;
+    if (!p.parent_path().empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(p.parent_path(), ec);
+      if (ec)
+        throw std::runtime_error("cannot write video " + final_.string() +
+                                 ": cannot create the folder " + p.parent_path().string() + ": " +
+                                 ec.message());
+    }
     tmp_ = p.parent_path() / ("." + p.stem().string() + ".partial-" + std::to_string(::getpid()) +
                               p.extension().string());
+    // Create the file ourselves first: OpenCV reports no reason when it cannot.
+    {
+      const int fd = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+      if (fd < 0)
+        throw std::runtime_error("cannot write video " + final_.string() + ": cannot create " +
+                                 tmp_.string() + ": " + std::strerror(errno));
+      ::close(fd);
+    }
     const int fourcc = cv::VideoWriter::fourcc(codec_[0], codec_[1], codec_[2], codec_[3]);
     writer_ = std::make_unique<cv::VideoWriter>(tmp_.string(), cv::CAP_FFMPEG, fourcc, fps_,
                                                 cv::Size(w, h), true);
     if (!writer_->isOpened()) {
       writer_.reset();
+      std::error_code ec;
+      std::filesystem::remove(tmp_, ec);
       throw std::runtime_error("cannot open a " + codec_ + " video writer for " + final_.string() +
                                " (" + std::to_string(w) + "x" + std::to_string(h) +
                                "): OpenCV's FFmpeg backend refused this codec/container pair");
@@ -123,6 +214,7 @@ class VideoWriter final : public Node {
   int width_ = 0, height_ = 0;
   std::filesystem::path final_, tmp_;
   std::unique_ptr<cv::VideoWriter> writer_;
+  bool failed_ = false;
 };
 CATHFLOW_REGISTER_NODE(VideoWriter);
 

@@ -2,7 +2,9 @@
 // forked producer writes frames as fast as it can into a small ring while this process reads;
 // every pixel of every frame read is checked against its frame number, so a torn frame (pixels
 // of two frames) would be caught. Also: producer killed -> devices.FrameGrabberShm reports it
-// gone within 200 ms; producer stopped -> stalled; corrupt headers refused.
+// gone within 200 ms (on_producer_gone = fail; the default waits for a restart, see
+// tests/reliability/frame_producer_restart_test.cpp); producer stopped -> stalled; corrupt
+// headers refused.
 #include "nodes/devices/frame_ring.hpp"
 
 #include <fcntl.h>
@@ -124,7 +126,8 @@ TEST_CASE(
   FrameRingWriter w(name, W, H, 8, 4);
   const pid_t child = fork_producer(w, W, H, 10000, 1000000);  // 100 frames/s
   REQUIRE(child > 0);
-  auto node = test::make_node("devices.FrameGrabberShm", json{{"segment", name}});
+  auto node = test::make_node("devices.FrameGrabberShm",
+                              json{{"segment", name}, {"on_producer_gone", "fail"}});
   for (int i = 0; i < 20; ++i) REQUIRE(node.node->generate(*node.ctx));
   const auto frames = node.ctx->take("frames");
   REQUIRE(frames.size() == 20);
