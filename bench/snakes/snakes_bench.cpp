@@ -155,12 +155,12 @@ int main(int argc, char** argv) {
   };
   Score ours_prop, ours_single, peer_single;
   std::vector<std::tuple<int, int, test::SlabTruth>> scored;  // phase, slice, truth
-  int spurious = 0, knife = 0, small = 0;
+  int spurious = 0, knife = 0, tips = 0;
   for (int p = 0; p < model.phase_count(); ++p) {
     for (int k = 0; k < nz; ++k) {
       // Every slice-phase the blood pool is on, with the slab's partial-volume truth, as
       // snake_phantom_test defines it (test::classify_slab).
-      const test::SlabClass sc = test::classify_slab(model, p, k, k0, pp.end_area_fraction);
+      const test::SlabClass sc = test::classify_slab(model, p, k);
       const auto& truth = sc.truth;
       const Contour* found = nullptr;
       for (const auto& sl : prop.stacks[p].slices)
@@ -180,13 +180,21 @@ int main(int argc, char** argv) {
                       k, sc.axis_fill, status.c_str(), note.c_str());
         continue;
       }
+      if (sc.apex_tip) {  // no 2-D contour defined (see classify_slab): scored by volume
+        ++tips;
+        if (detail)
+          std::printf(
+              "  phase %2d slice %2d: apex tip inside the slab (axis fill %.3f, half-depth "
+              "region %.0f px); snake %s %s\n",
+              p, k, sc.axis_fill, std::abs(signed_area(truth->polygon)), status.c_str(),
+              note.c_str());
+        continue;
+      }
       if (!sc.on) {
         spurious += found != nullptr;
-        small += sc.small;
         if (detail && status != "-")
-          std::printf("  phase %2d slice %2d: not on (axis fill %.3f%s); snake %s %s\n", p, k,
-                      sc.axis_fill, sc.small ? ", area below the end rule" : "", status.c_str(),
-                      note.c_str());
+          std::printf("  phase %2d slice %2d: not on (axis fill %.3f); snake %s %s\n", p, k,
+                      sc.axis_fill, status.c_str(), note.c_str());
         continue;
       }
       scored.emplace_back(p, k, *truth);
@@ -215,9 +223,9 @@ int main(int argc, char** argv) {
   }
   if (quick) {
     std::printf(
-        "propagation %.2f s: %zu on, missed %d, spurious %d, below the area rule %d, knife "
-        "edge %d; Dice worst %.4f mean %.4f; MCD worst %.3f px\n",
-        t_prop, scored.size(), ours_prop.missed, spurious, small, knife, ours_prop.worst,
+        "propagation %.2f s: %zu on, missed %d, spurious %d, apex tip %d, knife edge %d; Dice "
+        "worst %.4f mean %.4f; MCD worst %.3f px\n",
+        t_prop, scored.size(), ours_prop.missed, spurious, tips, knife, ours_prop.worst,
         ours_prop.n ? ours_prop.sum / ours_prop.n : 0, ours_prop.worst_mcd);
     fs::remove_all(tmp);
     return 0;
@@ -370,12 +378,16 @@ int main(int argc, char** argv) {
 
   // ---- report
   std::printf(
-      "\n== unenhanced phantom, LV endocardium, %zu slice-phases the blood pool is on (it fills "
-      "half the 8 mm slab over at least end_area_fraction of the start slice's area; truth: the "
-      "slab's partial-volume region); %d spurious contours where it is not; %d apical "
-      "slice-phases below the area rule; %d base knife-edge slabs (axis fill 0.5 +- 0.05) "
-      "decided either way\n",
-      scored.size(), spurious, small, knife);
+      "\n== unenhanced phantom, LV endocardium, %zu slice-phases the blood pool is on (truth: "
+      "the pixels where it fills at least half of the 8 mm slab's depth); %d spurious contours "
+      "where it is not.\nNot scored by Dice: %d apex-tip slabs (the pool's apex lies inside the "
+      "slab: a dome of blood whose depth falls smoothly to 0 at its rim, so the image's edge is "
+      "the rim and the half-depth line is no edge: no 2-D contour is defined; the blood there is "
+      "counted by the partial-volume estimate, see tests/nodes/segmentation); %d base "
+      "knife-edge slabs without a contour on one side (axis fill 0.5 +- 0.05: the half-depth "
+      "rule flips between the whole section and nothing while the image shows the same region at "
+      "about half contrast; shape is scored where both have one)\n",
+      scored.size(), spurious, tips, knife);
   std::printf("%-44s %8s %8s %10s %10s %6s\n", "", "Dice min", "mean", "MCD max px", "mean px",
               "n");
   std::printf("%-44s %8.4f %8.4f %10.3f %10.3f %6d (missed %d)\n",

@@ -23,6 +23,17 @@ struct Contour {
   int iterations = 0;  // optimiser iterations, summed over scale levels
   double energy =
       0;  // final snake energy (dimensionless, see nodes/segmentation/bspline_snake.hpp)
+  // Partial-volume diagnostics of the snake stage (segmentation.SnakePropagation), in raw image
+  // units; NaN / -1 / 0 where not measured (manual contours, other sources).
+  double mean_inside = 0;     // mean raw intensity inside the contour
+  double mean_band = 0;       // mean raw intensity in the band just outside it
+  double fill_fraction = -1;  // estimated fraction of its slab's depth the structure fills
+                              // (0..1; -1 = unknown)
+  // Estimated volume (mm^3) of this contour's structure in the neighbouring slab along -normal
+  // (below) / +normal (above) for which the stack holds no contour of this label: the
+  // partial-volume remainder beyond an end of the structure; 0 = none or not measured.
+  double partial_volume_below_mm3 = 0;
+  double partial_volume_above_mm3 = 0;
 };
 
 struct ContourSlice {

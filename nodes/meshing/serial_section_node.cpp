@@ -33,10 +33,20 @@ class SerialSectionSurface final : public Node {
         .output("mesh", "Mesh",
                 "closed, outward-oriented triangle mesh in patient mm, with the stack's phase "
                 "index and trigger time")
+        .param(ParamDecl::choice(
+            "end_caps", "partial_volume", {"partial_volume", "fixed"},
+            "how far the first and last slices are extruded outward before they are capped. "
+            "partial_volume: from the partial-volume estimates the snakes carry in the end "
+            "contours (segmentation.SnakePropagation: the fill fraction f of the end slab and "
+            "the volume V the structure still has in the slab beyond), so the end stands for "
+            "what the image shows: extrusion = sum A (f - 1/2) spacing + V over sum A (A the "
+            "contour areas), at least 2 % of the spacing; ends without estimates use "
+            "end_thickness. fixed: always end_thickness"))
         .param(ParamDecl::real("end_thickness", 0.0,
-                               "how far the first and last slices are extruded outward before "
-                               "they are capped; 0 = half the median slice spacing (the slab "
-                               "each contour stands for: the volume is then the method of "
+                               "fixed outward extrusion of the first and last slices before they "
+                               "are capped (end_caps fixed, or an end whose contours carry no "
+                               "partial-volume estimate); 0 = half the median slice spacing (the "
+                               "slab each contour stands for: the volume is then the method of "
                                "disks at the ends). A one-slice stack needs a value > 0")
                    .range(0, 100)
                    .with_unit("mm"))
@@ -56,6 +66,7 @@ class SerialSectionSurface final : public Node {
 
   void configure(const Params& p) override {
     opt_.end_thickness_mm = p.get_float("end_thickness");
+    opt_.end_caps = p.get_enum("end_caps") == "fixed" ? EndCaps::Fixed : EndCaps::PartialVolume;
     opt_.skip_flagged = p.get_bool("skip_flagged");
     opt_.add_medial_points = p.get_bool("medial_points");
     interval_ms_ = p.get_float("nominal_interval");
@@ -79,10 +90,11 @@ class SerialSectionSurface final : public Node {
     std::snprintf(
         buf, sizeof buf,
         "%s: %zu slices, %zu contours, %zu points (+%zu on contour edges, +%zu "
-        "medial), %zu of %zu tetrahedra solid (%zu flipped for manifoldness), %zu triangles",
+        "medial), %zu of %zu tetrahedra solid (%zu flipped for manifoldness), %zu triangles, "
+        "end caps %.2f / %.2f mm",
         phase.c_str(), rep.slices, rep.contours, rep.input_points, rep.conforming_points,
         rep.medial_points, rep.solid_tetrahedra, rep.tetrahedra, rep.repair_flips,
-        m.triangles.size());
+        m.triangles.size(), rep.end_thickness_mm[0], rep.end_thickness_mm[1]);
     ctx.info(buf);
     if (rep.skipped_contours) {
       std::string w = phase + ": " + std::to_string(rep.skipped_contours) + " contour(s) skipped";

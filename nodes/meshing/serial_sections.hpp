@@ -22,9 +22,20 @@
 //      medial point (the centre of the largest empty circle of its region, from the CDT's
 //      circumcentres) added to the other slice for this pair, so the branch closes as a cone
 //      there instead of being bridged to distant contours;
-//   4. ends: the first and last slices' contours are extruded outward by `end_thickness` (default
-//      half the slice spacing: the slab each contour stands for, so the enclosed volume is the
-//      method of disks at the ends) and capped with their CDT's inside triangles.
+//   4. ends: the first and last slices' contours are extruded outward and capped with their
+//      CDT's inside triangles. With end_caps = PartialVolume and contours that carry the snake
+//      stage's partial-volume estimates (Contour::fill_fraction, partial_volume_below/above_mm3;
+//      segmentation.SnakePropagation), the extrusion at each end is chosen so the volume the end
+//      contours stand for is what the image shows there (the method of disks: an end contour of
+//      area A stands for A x spacing / 2 inward of its plane, the interpolation to its
+//      neighbour, plus A x extrusion outward):
+//          extrusion = sum_i A_i ((f_i - 1/2) spacing) + V_i) / sum_i A_i,
+//      f_i the fill fraction of the end contour's slab, V_i the structure's volume in the slab
+//      beyond (holes count negatively), at least min_end_fraction x spacing. A full end slab with
+//      nothing beyond gets half the spacing (the method of disks); a half-filled one a flat cap
+//      at its plane; a slab beyond that the structure half fills adds half a spacing. Ends whose
+//      contours carry no estimate, and EndCaps::Fixed, use `end_thickness` (default half the
+//      slice spacing: the slab each contour stands for).
 // The result is a closed, outward-oriented triangle mesh through every contour point (and the
 // points added on contour edges), in patient mm. Topology and self-intersection are checked by
 // the caller (tests, meshing.MeshMetrics). Around every edge and vertex the choice of the free
@@ -42,10 +53,16 @@
 
 namespace cathflow::meshing {
 
+enum class EndCaps { PartialVolume, Fixed };
+
 struct SerialSectionOptions {
   /// Outward extrusion of the first and last slices before capping, mm; 0 = half the median
-  /// slice spacing (a one-slice stack then needs a value > 0).
+  /// slice spacing (a one-slice stack then needs a value > 0). With EndCaps::PartialVolume it is
+  /// used only at an end whose contours carry no fill estimate.
   double end_thickness_mm = 0;
+  EndCaps end_caps = EndCaps::PartialVolume;
+  /// Least partial-volume extrusion, as a fraction of the slice spacing (a cap needs a height).
+  double min_end_fraction = 0.02;
   bool skip_flagged = true;       // ignore contours flagged by the segmentation
   bool add_medial_points = true;  // step 3 above
 };
@@ -58,9 +75,10 @@ struct SerialSectionReport {
   std::size_t medial_points = 0;      // points added for non-corresponding contours (step 3)
   std::size_t tetrahedra = 0;         // finite tetrahedra over all pairs
   std::size_t solid_tetrahedra = 0;
-  std::size_t repair_flips = 0;      // free (2+2) tetrahedra flipped to keep edges manifold
-  std::size_t skipped_contours = 0;  // flagged or with fewer than 3 points
-  std::vector<std::string> notes;    // what was skipped or added, per slice
+  std::size_t repair_flips = 0;         // free (2+2) tetrahedra flipped to keep edges manifold
+  std::size_t skipped_contours = 0;     // flagged or with fewer than 3 points
+  std::vector<std::string> notes;       // what was skipped or added, per slice
+  double end_thickness_mm[2] = {0, 0};  // extrusion used at the first and last slice
 };
 
 /// Builds the surface. Throws std::invalid_argument for a stack it cannot use (no contour,

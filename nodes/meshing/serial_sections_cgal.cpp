@@ -757,6 +757,59 @@ Mesh serial_section_surface(const ContourStack& stack, const SerialSectionOption
     t = 0.5 * g[g.size() / 2];
   }
 
+  // End caps from the contours' partial-volume estimates (see the header, step 4).
+  double t_lo = t, t_hi = t;
+  if (opt.end_caps == EndCaps::PartialVolume && !gaps.empty()) {
+    std::vector<double> g = gaps;
+    std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
+    const double spacing = g[g.size() / 2];
+    auto cap = [&](const Item& it, bool low, double& out_t) {
+      double a_sum = 0, v_sum = 0;
+      for (const auto& ct : it.s->contours) {
+        if (opt.skip_flagged && ct.flagged) continue;
+        if (!(ct.fill_fraction >= 0)) return;  // not measured: the fixed thickness
+        std::vector<P2> pts;
+        for (const auto& q : contour_points(ct)) pts.push_back(P2(f.x(q), f.y(q)));
+        double a = 0;
+        for (std::size_t i = 0; i < pts.size(); ++i) {
+          const P2& u = pts[i];
+          const P2& v = pts[(i + 1) % pts.size()];
+          a += u.x() * v.y() - v.x() * u.y();
+        }
+        a = 0.5 * std::abs(a);
+        int depth = 0;  // holes (odd nesting) take their area away
+        for (const auto& o : it.s->contours)
+          if (&o != &ct && !(opt.skip_flagged && o.flagged) && contour_points(o).size() >= 3 &&
+              !pts.empty()) {
+            std::vector<P2> op;
+            for (const auto& q : contour_points(o)) op.push_back(P2(f.x(q), f.y(q)));
+            if (in_polygon(op, pts[0].x(), pts[0].y())) ++depth;
+          }
+        const double sgn = depth % 2 ? -1 : 1;
+        // Which stored side lies beyond this end: the contour's slice normal against the frame's.
+        const bool along = dot(normalized(it.s->normal), f.n) > 0;
+        const double beyond =
+            (low == along) ? ct.partial_volume_below_mm3 : ct.partial_volume_above_mm3;
+        a_sum += sgn * a;
+        v_sum +=
+            sgn * (a * (std::min(1.0, ct.fill_fraction) - 0.5) * spacing + std::max(0.0, beyond));
+      }
+      if (!(a_sum > 0)) return;
+      const double want = v_sum / a_sum, least = opt.min_end_fraction * spacing;
+      out_t = std::max(want, least);
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "%s end (slice %d): partial-volume cap %.2f mm (fill and beyond-volume "
+                    "estimate %.2f mm)",
+                    low ? "first" : "last", it.s->slice_index, out_t, want);
+      rep.notes.push_back(buf);
+    };
+    cap(items.front(), true, t_lo);
+    cap(items.back(), false, t_hi);
+  }
+  rep.end_thickness_mm[0] = t_lo;
+  rep.end_thickness_mm[1] = t_hi;
+
   Output out;
   std::vector<std::unique_ptr<Slice>> slices;
   for (auto& it : items) {
@@ -772,8 +825,8 @@ Mesh serial_section_surface(const ContourStack& stack, const SerialSectionOption
   rep.slices = slices.size();
   for (std::size_t i = 0; i + 1 < slices.size(); ++i)
     reconstruct_pair(*slices[i], *slices[i + 1], f, opt.add_medial_points, out, rep);
-  extrude_and_cap(*slices.front(), -t, f, out);
-  extrude_and_cap(*slices.back(), +t, f, out);
+  extrude_and_cap(*slices.front(), -t_lo, f, out);
+  extrude_and_cap(*slices.back(), +t_hi, f, out);
 
   // Drop unused vertices (e.g. medial points no tetrahedron kept).
   std::vector<std::uint32_t> remap(out.verts.size(), UINT32_MAX);

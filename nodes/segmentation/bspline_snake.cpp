@@ -868,6 +868,10 @@ std::vector<SnakeResult> evolve_snakes(const SnakeImage& image, const std::vecto
         snake_energy(image.level(0), w, h, cur[i], sign[i], o.weights, k, {}, ii, aa, nullptr);
     r.energy = e.total;
     r.contrast = std::isfinite(e.total) ? sign[i] * (e.mu_in - e.mu_band) : 0;
+    if (std::isfinite(e.total) && image.gain() != 0) {
+      r.mean_inside = e.mu_in / image.gain() + image.offset();
+      r.mean_band = e.mu_band / image.gain() + image.offset();
+    }
     r.area_px = signed_area(r.samples);
     for (const auto& p : r.samples)
       if (p.x < -0.5 || p.y < -0.5 || p.x > w - 0.5 || p.y > h - 0.5) {

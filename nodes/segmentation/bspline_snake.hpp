@@ -175,6 +175,9 @@ struct SnakeResult {
   double energy = 0;    // final total energy at the finest level
   double contrast = 0;  // s * (mu_in - mu_band) at the finest level (normalised intensity)
   double area_px = 0;
+  // Mean RAW intensity (the units of the image given to SnakeImage::build, at the finest level's
+  // smoothing) inside the curve and in the band outside it.
+  double mean_inside = 0, mean_band = 0;
   double sign = 1;  // the polarity used, +1 bright, -1 dark
   bool left_image = false, collapsed = false, self_intersecting = false;
   bool flagged() const { return left_image || collapsed || self_intersecting; }

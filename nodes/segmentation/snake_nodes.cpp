@@ -96,7 +96,15 @@ class SnakePropagation final : public Node {
                    "end_phase_contrast_fraction of that slice's start-phase contrast has no "
                    "contour (the structure left the slab). Flagged snakes (left the image, "
                    "collapsed, self-intersecting) are kept with flagged = true, never silently "
-                   "accepted; every slice/phase/label is in the diagnostics.")
+                   "accepted; every slice/phase/label is in the diagnostics. Partial volume "
+                   "(param partial_volume): a slab that the structure fills over a fraction f "
+                   "of its depth shows f times the full inside-to-band contrast, whatever lies "
+                   "beyond its end; so each accepted contour carries its slab's fill fraction "
+                   "(its raw contrast over the highest of its label within two slices, at most "
+                   "1), and the outermost contours of each structure carry the volume it still "
+                   "has in the first slab beyond (the snake converged there, ended or a probe: "
+                   "fill x min(its area, the end contour's) x slice spacing), for "
+                   "meshing.SerialSectionSurface's end caps.")
                    .collect_input("volumes", "Volume",
                                   "the phase volumes of the cine series (a complete set)")
                    .collect_input(
@@ -108,7 +116,10 @@ class SnakePropagation final : public Node {
                    .output(
                        "diagnostics", "String",
                        "JSON (cathflow-snake-diagnostics): per phase, slice and label: status ok | "
-                       "flagged | ended, converged, iterations, energy, contrast, area_mm2, note"))
+                       "flagged | ended, converged, iterations, energy, contrast, area_mm2, "
+                       "mean_inside and mean_band (raw image units), note; for accepted "
+                       "contours fill_fraction and the partial_volume_below/above_mm3 beyond "
+                       "the structure's ends"))
         .param(ParamDecl::boolean("propagate_slices", true, "propagate to the neighbouring slices"))
         .param(ParamDecl::boolean("propagate_phases", true, "propagate through the phases"))
         .param(ParamDecl::real(
@@ -136,7 +147,12 @@ class SnakePropagation final : public Node {
                    "neighbour's contour scaled by this factor about its centroid (they expand "
                    "into a bright pool reliably, but may stay stuck outside one that shrank); "
                    "dark snakes start unscaled")
-                   .range(0.3, 1.0));
+                   .range(0.3, 1.0))
+        .param(ParamDecl::boolean(
+            "partial_volume", true,
+            "estimate each accepted contour's slab fill fraction and the structure's partial "
+            "volume in the slab beyond each of its ends (one probe snake per end where the "
+            "propagation did not run one), carried in the contours for the surface's end caps"));
   }
   void configure(const Params& p) override {
     sp_ = read_snake_params(p);
@@ -147,6 +163,7 @@ class SnakePropagation final : public Node {
     pp_.end_phase_contrast_fraction = p.get_float("end_phase_contrast_fraction");
     pp_.max_area_growth = p.get_float("max_area_growth");
     pp_.init_shrink = p.get_float("init_shrink");
+    pp_.partial_volume = p.get_bool("partial_volume");
   }
   void process(Context& ctx) override {
     const auto vset = ctx.input_set("volumes");

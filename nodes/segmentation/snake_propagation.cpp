@@ -221,6 +221,8 @@ Contour to_contour(const VolumeGeometry& g, int slice, const SnakeResult& r,
   c.note = r.note;
   c.iterations = r.iterations;
   c.energy = r.energy;
+  c.mean_inside = r.mean_inside;
+  c.mean_band = r.mean_band;
   return c;
 }
 
@@ -245,7 +247,16 @@ struct Cell {  // one label on one slice and phase
   SnakeResult result;
   std::string status;  // ok | flagged | ended
   std::string reason;
+  // Partial-volume estimates (see PropagationParams::partial_volume).
+  double fill = -1;
+  double pv_below = 0, pv_above = 0;  // mm^3 beyond the structure's ends (slice -1 / +1)
+  std::string pv_note;
 };
+
+/// Raw contrast (s * (mean inside - mean band)) of a result, in image units.
+double raw_contrast(const SnakeResult& r) {
+  return r.sign * (r.mean_inside - r.mean_band);
+}
 
 std::string fmt(double v) {
   std::ostringstream os;
@@ -342,7 +353,11 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
                                  " found no contrast (" + fmt(res[l].contrast) +
                                  "): the polarity does not match the image");
       pol[l] = res[l].sign > 0 ? Polarity::Bright : Polarity::Dark;
-      cells[p0][s0][l] = Cell{true, res[l], "ok", ""};
+      {
+        Cell c0;
+        c0.present = true, c0.result = res[l], c0.status = "ok";
+        cells[p0][s0][l] = std::move(c0);
+      }
     }
     tick();
   }
@@ -469,6 +484,91 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
     });
     if (!err.empty()) throw std::runtime_error(err);
   }
+  // 4. Partial volume at the ends of each structure (per phase and label). A slab that the
+  // structure fills over a fraction f of its depth shows f times the full contrast between inside
+  // and the band outside (partial-volume mixing along the slab is linear, and whatever lies
+  // beyond the structure's end adds the same to inside and band). So:
+  //   fill of an accepted slab = its raw contrast / the highest raw contrast among the accepted
+  //   slabs of that label within two slices of it (its fully filled neighbours), at most 1;
+  //   beyond each end (the first slab past the outermost accepted slice), the snake converged
+  //   there (the ended cell, or a probe snake started like any neighbour) gives the fill of that
+  //   slab the same way against the end's reference, and its area, at most the end contour's
+  //   (a structure narrows towards its ends), times the fill and the slice spacing is the volume
+  //   the stack does not hold. A flagged snake there, or one with no positive contrast, counts 0.
+  if (pp.partial_volume) {
+    const double spacing = norm(g.index_to_patient.transform_vector({0, 0, 1}));
+    struct Probe {
+      int p, s, l, b, dir;
+    };
+    std::vector<Probe> probes;
+    std::vector<std::vector<double>> ref(np, std::vector<double>(nz * nl, 0));
+    for (int p = 0; p < np; ++p)
+      for (int l = 0; l < nl; ++l) {
+        int lo = -1, hi = -1;
+        for (int s = 0; s < nz; ++s) {
+          Cell& c = cells[p][s][l];
+          if (c.status != "ok") continue;
+          if (lo < 0) lo = s;
+          hi = s;
+          double best = 0;
+          for (int t = std::max(0, s - 2); t <= std::min(nz - 1, s + 2); ++t)
+            if (cells[p][t][l].status == "ok")
+              best = std::max(best, raw_contrast(cells[p][t][l].result));
+          ref[p][s * nl + l] = best;
+          const double rc = raw_contrast(c.result);
+          c.fill = best > 0 ? std::clamp(rc / best, 0.0, 1.0) : -1;
+        }
+        if (lo < 0) continue;
+        if (lo - 1 >= 0) probes.push_back({p, lo, l, lo - 1, -1});
+        if (hi + 1 < nz) probes.push_back({p, hi, l, hi + 1, +1});
+      }
+    std::mutex err_mu;
+    std::string err;
+    std::vector<double> vol(probes.size(), 0);
+    std::vector<std::string> why(probes.size());
+    tbb::parallel_for(0, static_cast<int>(probes.size()), [&](int i) {
+      const Probe& q = probes[i];
+      const Cell& end = cells[q.p][q.s][q.l];
+      const Cell& beyond = cells[q.p][q.b][q.l];
+      try {
+        SnakeResult r;
+        if (beyond.status == "flagged") {
+          why[i] = "slice " + std::to_string(q.b) + " flagged: no partial volume counted there";
+          return;
+        }
+        if (!beyond.status.empty()) {
+          r = beyond.result;  // the ended snake
+        } else {
+          if (stopped()) return;
+          std::vector<std::vector<Point2>> cps(nl);
+          cps[q.l] = end.result.control_points;
+          r = run_slice(*phases[q.p], q.b, snakes_from({q.l}, cps), sp)[0];
+          if (r.flagged()) {
+            why[i] = "partial-volume probe on slice " + std::to_string(q.b) + " " + r.note +
+                     ": none counted there";
+            return;
+          }
+        }
+        const double c_ref = ref[q.p][q.s * nl + q.l];
+        const double rc = raw_contrast(r);
+        if (!(c_ref > 0) || !(rc > 0)) return;
+        const double f = std::min(1.0, rc / c_ref);
+        const double a = std::min(std::abs(r.area_px), std::abs(end.result.area_px)) * px_area;
+        vol[i] = f * a * spacing;
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lk(err_mu);
+        if (err.empty())
+          err = "partial-volume probe on slice " + std::to_string(q.b) + ", phase " +
+                std::to_string(q.p) + ": " + e.what();
+      }
+    });
+    if (!err.empty()) throw std::runtime_error(err);
+    for (std::size_t i = 0; i < probes.size(); ++i) {
+      Cell& end = cells[probes[i].p][probes[i].s][probes[i].l];
+      (probes[i].dir < 0 ? end.pv_below : end.pv_above) = vol[i];
+      if (!why[i].empty()) end.pv_note += (end.pv_note.empty() ? "" : "; ") + why[i];
+    }
+  }
   // Assemble.
   PropagationResult out;
   out.diagnostics = nlohmann::ordered_json::object();
@@ -496,12 +596,30 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
         e["energy"] = std::isfinite(c.result.energy) ? c.result.energy : 0.0;
         e["contrast"] = c.result.contrast;
         e["area_mm2"] = c.result.area_px * px_area;
+        e["mean_inside"] = c.result.mean_inside;
+        e["mean_band"] = c.result.mean_band;
+        if (c.status == "ok" && pp.partial_volume) {
+          e["fill_fraction"] = c.fill;
+          if (c.pv_below > 0) e["partial_volume_below_mm3"] = c.pv_below;
+          if (c.pv_above > 0) e["partial_volume_above_mm3"] = c.pv_above;
+        }
         e["note"] = c.reason.empty() ? c.result.note : c.reason;
+        if (!c.pv_note.empty())
+          e["note"] = e["note"].get<std::string>() +
+                      (e["note"].get<std::string>().empty() ? "" : "; ") + c.pv_note;
         entries.push_back(std::move(e));
         if (c.status == "flagged") ++out.flagged;
         if (c.status == "ended") ++out.ended;
         if (c.present && !c.result.converged) ++out.not_converged;
-        if (c.present) cs.contours.push_back(to_contour(g, s, c.result, px_area));
+        if (c.present) {
+          Contour ct = to_contour(g, s, c.result, px_area);
+          if (c.status == "ok") {
+            ct.fill_fraction = c.fill;
+            ct.partial_volume_below_mm3 = c.pv_below;
+            ct.partial_volume_above_mm3 = c.pv_above;
+          }
+          cs.contours.push_back(std::move(ct));
+        }
       }
       if (!cs.contours.empty()) st.slices.push_back(std::move(cs));
     }

@@ -25,8 +25,20 @@
 //      out of the slab — the base in systole — loses contrast with its blood fraction), or its
 //      area below end_area_fraction of that slice's start-phase area. Slices are independent
 //      here and run in parallel.
+//   4. partial volume (the ends of the stack): the image of a slab averages its depth, so a slab
+//      the structure fills over a fraction f of its depth shows f times the full contrast
+//      between inside and the band outside, whatever lies beyond the end (linear mixing). Per
+//      phase and label, each accepted contour's fill_fraction = its raw contrast / the highest
+//      among the accepted contours of that label within two slices (at most 1); past each end
+//      (the first slab beyond the outermost accepted slice) the snake converged there (the
+//      ended cell, or a probe started like a neighbour) gives that slab's fill against the same
+//      reference, and fill x min(its area, the end contour's area) x slice spacing is the
+//      structure's volume there that the stack holds no contour for
+//      (Contour::partial_volume_below/above_mm3). meshing.SerialSectionSurface places its end
+//      caps from these (param end_caps).
 // Every slice/phase/label gets a diagnostics entry: status ok | flagged | ended, converged,
-// iterations, energy, contrast, area.
+// iterations, energy, contrast, area, mean raw intensities inside and in the band, and for
+// accepted contours the fill fraction and the partial volumes beyond the ends.
 #pragma once
 
 #include <functional>
@@ -111,6 +123,9 @@ struct PropagationParams {
   // contour scaled by this factor about its centroid: region snakes expand into a bright pool
   // reliably but may stay stuck outside one that shrank (systole). Dark snakes start unscaled.
   double init_shrink = 0.8;
+  // Estimate each accepted contour's slab fill and the partial volume beyond each end of each
+  // structure (step 4 of the header comment), carried in the contours for the surface's caps.
+  bool partial_volume = true;
 };
 
 struct PropagationResult {

@@ -233,6 +233,70 @@ TEST_CASE("a hole that opens and closes, and a through hole", "[meshing][serial_
   CHECK(topo.components == 1);
 }
 
+TEST_CASE("partial-volume end caps from the contours' fill and beyond-volume estimates",
+          "[meshing][serial_sections]") {
+  // A cylinder of 6 slices 5 mm apart; the 48-gon's area A. Method of disks: 6 A 5.
+  const double area = 0.5 * 48 * 100 * std::sin(2 * M_PI / 48);
+  ContourStack st = cylinder(6, 48);
+  SerialSectionOptions o;
+  o.end_thickness_mm = 3;  // the fallback
+  SECTION("no estimates: the fixed end thickness at both ends") {
+    SerialSectionReport rep;
+    const Mesh m = serial_section_surface(st, o, &rep);
+    CHECK(rep.end_thickness_mm[0] == 3);
+    CHECK(rep.end_thickness_mm[1] == 3);
+    CHECK(enclosed_volume_mm3(m) == Approx(area * (25 + 6)).epsilon(1e-9));
+  }
+  for (auto& sl : st.slices) sl.contours[0].fill_fraction = 1;
+  SECTION("full end slabs, nothing beyond: half the spacing (the method of disks)") {
+    SerialSectionReport rep;
+    const Mesh m = serial_section_surface(st, o, &rep);
+    test::check_valid_surface(m);
+    CHECK(rep.end_thickness_mm[0] == Approx(2.5));
+    CHECK(rep.end_thickness_mm[1] == Approx(2.5));
+    CHECK(enclosed_volume_mm3(m) == Approx(area * 30).epsilon(1e-9));
+  }
+  SECTION("a 3/4-filled first slab, a last slab with 40 % of a full slab beyond it") {
+    st.slices.front().contours[0].fill_fraction = 0.75;
+    st.slices.back().contours[0].partial_volume_above_mm3 = 0.4 * area * 5;
+    st.slices.back().contours[0].partial_volume_below_mm3 = 1e6;  // the other side: unused
+    SerialSectionReport rep;
+    const Mesh m = serial_section_surface(st, o, &rep);
+    test::check_valid_surface(m);
+    CHECK(test::missing_contour_points(st, m) == 0);
+    CHECK(rep.end_thickness_mm[0] == Approx(0.25 * 5));
+    CHECK(rep.end_thickness_mm[1] == Approx(2.5 + 2));
+    // 5 full slabs less the missing quarter of the first, plus 0.4 of a slab beyond the last.
+    CHECK(enclosed_volume_mm3(m) == Approx(area * 5 * (6 - 0.25 + 0.4)).epsilon(1e-9));
+  }
+  SECTION("a slice normal against the stack's order swaps below and above") {
+    for (auto& sl : st.slices) sl.normal = {0, 0, -1};
+    st.slices.front().contours[0].partial_volume_above_mm3 = area;  // beyond the lowest slice
+    SerialSectionReport rep;
+    serial_section_surface(st, o, &rep);
+    // Heights run along the slices' normal (-z) now: slice 0 (z = 0) is the last slice, and its
+    // value "above" (along its normal, towards z < 0) lies beyond that end.
+    const double low = rep.end_thickness_mm[0], high = rep.end_thickness_mm[1];
+    CHECK(std::max(low, high) == Approx(2.5 + 1));
+    CHECK(std::min(low, high) == Approx(2.5));
+  }
+  SECTION("an end slab filled less than half: a flat cap at the least extrusion") {
+    st.slices.back().contours[0].fill_fraction = 0.2;
+    SerialSectionReport rep;
+    const Mesh m = serial_section_surface(st, o, &rep);
+    test::check_valid_surface(m);
+    CHECK(rep.end_thickness_mm[1] == Approx(o.min_end_fraction * 5));
+  }
+  SECTION("end_caps fixed ignores the estimates") {
+    st.slices.front().contours[0].fill_fraction = 0.75;
+    o.end_caps = EndCaps::Fixed;
+    SerialSectionReport rep;
+    serial_section_surface(st, o, &rep);
+    CHECK(rep.end_thickness_mm[0] == 3);
+    CHECK(rep.end_thickness_mm[1] == 3);
+  }
+}
+
 TEST_CASE("a one-slice stack becomes a capped prism", "[meshing][serial_sections]") {
   ContourStack st;
   ContourSlice s = test::axial_slice(0, 3);

@@ -3,10 +3,12 @@
 // surface -> metrics -> mesh series) and checks what it wrote: 20 closed, 2-manifold, oriented,
 // self-intersection-free meshes (CGAL PMP, in the metrics report), one component each, trigger
 // times, volumes and the ejection fraction against truth.json.
-// The issue's goals for volume and EF are 5 % and 3 points. Measured (8 mm slices): worst volume
-// error 8.3 % (phase 3: the snakes keep or drop the partial-volume base slab as a whole, which
-// moves the volume by some 6 ml), EF 54.7 % vs 57.7 %. Those guards are set at what is achieved
-// (10 %, 3.5 points) so a regression fails; the figures are printed.
+// The issue's goals, asserted: every volume within 5 % of the truth, EF within 3 points. The
+// ends of the stack are 8 mm slabs the blood pool only partly fills; the snakes carry each end
+// slab's fill fraction and the partial volume beyond it, and the surface's end caps are placed
+// from them (end_caps partial_volume). Before that (fixed 3 mm caps) the worst phase was 8.3 %
+// off (the base slab kept or dropped whole) and EF 54.7 % vs 57.7 %; the per-phase figures are
+// printed.
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
@@ -46,7 +48,9 @@ TEST_CASE("graphs/unenhanced_snakes.json on the unenhanced phantom", "[meshing][
     CHECK(series.trigger_times_ms[p] == Approx(model.trigger_time_ms(int(p))));
     const double v = enclosed_volume_mm3(m) / 1000.0, tv = model.lv_volume_ml(int(p));
     INFO("volume " << v << " ml, truth " << tv << " ml");
-    CHECK(std::abs(v / tv - 1) <= 0.10);
+    std::printf("  phase %2zu: volume %7.2f ml, truth %7.2f ml, error %+6.2f %%\n", p, v, tv,
+                100 * (v / tv - 1));
+    CHECK(std::abs(v / tv - 1) <= 0.05);
     worst = std::max(worst, std::abs(v / tv - 1));
     vmax = std::max(vmax, v), vmin = std::min(vmin, v);
     tmax = std::max(tmax, tv), tmin = std::min(tmin, tv);
@@ -66,5 +70,5 @@ TEST_CASE("graphs/unenhanced_snakes.json on the unenhanced phantom", "[meshing][
       manifold, clean, 100 * worst, ef, tef);
   CHECK(manifold == 20);
   CHECK(clean == 20);
-  CHECK(std::abs(ef - tef) <= 3.5);
+  CHECK(std::abs(ef - tef) <= 3.0);
 }

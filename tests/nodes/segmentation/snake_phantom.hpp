@@ -9,6 +9,7 @@
 #include <optional>
 #include <vector>
 
+#include "core/phantom/phantom_image.hpp"
 #include "core/phantom/phantom_model.hpp"
 #include "nodes/segmentation/bspline_snake.hpp"
 #include "snake_synthetic.hpp"
@@ -116,30 +117,48 @@ inline std::optional<SlabTruth> lv_slab_truth(const phantom::HeartModel& m, int 
 }
 
 /// Whether the LV blood pool is on slice k at `phase`, as the accuracy test defines it (see
-/// snake_phantom_test.cpp): on = the slab truth exists and its area is at least
-/// `end_area_fraction` of the start slice k0's at that phase (the propagation's own
-/// end-of-structure rule applied to the truth); knife_edge = the base plane cuts the slab with an
-/// axis fill within 0.5 +- 0.05 (present or absent are both accepted there).
+/// snake_phantom_test.cpp): on = the slab truth exists and the slab is not the apex-tip slab;
+/// apex_tip = the truth exists but the blood pool's apex lies inside the slab's depth, so the slab
+/// holds a dome of blood whose depth falls from its axis value to 0 at its rim: the image is a
+/// smooth ramp there with its edge at the rim, and the half-depth line the truth uses is no edge
+/// (measured: 27 - 47 px regions inside snakes of some 140 px; Dice about 0.5). A 2-D contour of
+/// that slab is a convention, not a structure; its blood is counted by volume instead (the
+/// partial-volume estimate past the structure's end). knife_edge = the base plane cuts the slab
+/// with an axis fill within 0.5 +- 0.05: the truth's half-depth rule flips between the whole
+/// section and nothing there, while the image shows the same region at 45 - 55 % contrast
+/// (present or absent are both accepted; shape is scored where both have a contour).
 struct SlabClass {
   std::optional<SlabTruth> truth;
-  bool on = false, knife_edge = false, small = false;  // small: truth exists, area below the rule
+  bool on = false, knife_edge = false, apex_tip = false;
   double axis_fill = 0;
 };
-inline SlabClass classify_slab(const phantom::HeartModel& m, int phase, int k, int k0,
-                               double end_area_fraction) {
+inline SlabClass classify_slab(const phantom::HeartModel& m, int phase, int k) {
   SlabClass c;
   const VolumeGeometry g = m.geometry();
   c.truth = lv_slab_truth(m, phase, k);
-  const auto start = lv_slab_truth(m, phase, k0);
-  const double start_area = start ? std::abs(signed_area(start->polygon)) : 0;
-  c.on = c.truth && std::abs(signed_area(c.truth->polygon)) >= end_area_fraction * start_area;
-  c.small = c.truth && !c.on;
-  c.axis_fill = lv_axis_fill(m, phase, k);
   const double zc =
       m.to_heart(g.to_patient({0.5 * (g.size[0] - 1), 0.5 * (g.size[1] - 1), double(k)})).z;
-  const bool at_base = zc + 0.5 * g.spacing[2] > m.shape(phase).base_z;
+  const double T = g.spacing[2];
+  const auto& b = m.shape(phase).lv_blood;
+  const double tip = b.centre.z - b.semi_axes.z;
+  c.apex_tip = c.truth && tip > zc - T / 2 && tip < zc + T / 2;
+  c.on = c.truth && !c.apex_tip;
+  c.axis_fill = lv_axis_fill(m, phase, k);
+  const bool at_base = zc + 0.5 * T > m.shape(phase).base_z;
   c.knife_edge = at_base && std::abs(c.axis_fill - 0.5) < 0.05;
   return c;
+}
+
+/// The LV blood volume (mm^3) in each slice's slab at `phase`: the noise-free partial-volume
+/// fractions of the phantom's own rasterisation, summed per slice.
+inline std::vector<double> lv_slab_volumes_mm3(const phantom::HeartModel& m, int phase) {
+  const VolumeGeometry g = m.geometry();
+  const std::vector<float> f = phantom::lv_blood_fraction(m, phase);
+  const std::size_t n = static_cast<std::size_t>(g.size[0]) * g.size[1];
+  const double voxel = g.spacing[0] * g.spacing[1] * g.spacing[2];
+  std::vector<double> v(g.size[2], 0.0);
+  for (std::size_t i = 0; i < f.size(); ++i) v[i / n] += f[i] * voxel;
+  return v;
 }
 
 /// A circle of half the equivalent radius of `truth`, centred on its centroid.
