@@ -3,13 +3,20 @@
 // ECG strip and caption drawn, the composed frame read back into an Image2D (what render.Overlay
 // does per frame). The floor, in the same run on the same context: a plain textured-quad draw of
 // the same frames (upload, one quad, read-back). Prints frames/s, p50/p99/max frame time and
-// the ratio to the floor; goal >= 30 frames/s sustained and p99 <= 33 ms on llvmpipe.
-//   bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline]
+// the ratio to the floor; goal >= 30 frames/s sustained and p99 <= 33 ms on llvmpipe. Every mode
+// is measured in one run (or the one --mode names), with the machine's load average printed
+// beside the figures (the machine is shared), then a per-pass breakdown (frame, mesh,
+// annotations, read-back; glFinish() after each pass) of each mode.
+//   bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] [--no-ecg]
+//                 [--no-mesh] [--no-passes] [--save FOLDER]   (FOLDER: one frame per mode, PPM)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
+#include <fstream>
 #include <random>
 #include <string>
 #include <vector>
@@ -51,8 +58,14 @@ std::shared_ptr<const Mesh> ellipsoid(Vec3 c, Vec3 r, int nu, int nv) {
   return m;
 }
 
+double cpu_ms() {  // the process's CPU time, all threads (llvmpipe's rasteriser threads too)
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 struct Stats {
-  double fps, p50, p99, max;
+  double fps, p50, p99, max, cpu = 0;
 };
 Stats stats(std::vector<double> ms, double total_s) {
   std::sort(ms.begin(), ms.end());
@@ -60,6 +73,20 @@ Stats stats(std::vector<double> ms, double total_s) {
     return ms[std::min(ms.size() - 1, static_cast<std::size_t>(f * ms.size()))];
   };
   return {ms.size() / total_s, q(0.5), q(0.99), ms.back()};
+}
+
+std::string load_average() {
+  std::ifstream f("/proc/loadavg");
+  double a = 0, b = 0, c = 0;
+  if (!(f >> a >> b >> c)) return "load average unknown";
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "load average %.2f %.2f %.2f (1/5/15 min)", a, b, c);
+  return buf;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
 const char* const kQuadFs = R"(#version 330 core
@@ -72,8 +99,9 @@ void main() { float g = texture(img, vec2(uv.x, 1.0 - uv.y)).r * 16.0; frag = ve
 
 int main(int argc, char** argv) {
   int frames = 300;
-  std::string mode = "surface";
-  bool no_ecg = false, no_mesh = false;
+  std::vector<std::string> modes = {"surface", "wireframe", "outline", "surface_outline"};
+  bool no_ecg = false, no_mesh = false, passes = true;
+  std::string save;  // folder for one composed frame per mode (PPM), to look at
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
       frames = std::max(20, std::atoi(argv[++i]));
@@ -81,13 +109,23 @@ int main(int argc, char** argv) {
       no_ecg = true;
     else if (!std::strcmp(argv[i], "--no-mesh"))
       no_mesh = true;
-    else if (!std::strcmp(argv[i], "--mode") && i + 1 < argc)
-      mode = argv[++i];
-    else {
+    else if (!std::strcmp(argv[i], "--no-passes"))
+      passes = false;
+    else if (!std::strcmp(argv[i], "--save") && i + 1 < argc)
+      save = argv[++i];
+    else if (!std::strcmp(argv[i], "--mode") && i + 1 < argc) {
+      modes = {argv[++i]};
+      try {
+        (void)overlay_mode_from_string(modes[0]);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_overlay: %s\n", e.what());
+        return 2;
+      }
+    } else {
       std::fprintf(
           stderr,
           "usage: bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] "
-          "[--no-ecg] [--no-mesh]\n");
+          "[--no-ecg] [--no-mesh] [--no-passes] [--save FOLDER]\n");
       return 2;
     }
   }
@@ -134,17 +172,21 @@ int main(int argc, char** argv) {
 
   OffscreenContext ctx;
   OffscreenContext::Current cur(ctx);
-  std::printf("bench/overlay: %dx%d 16-bit frames, %d phase meshes, %.0f triangles each, mode %s\n",
-              W, H, P, static_cast<double>(tris) / P, mode.c_str());
-  std::printf("renderer: %s (shared 2-core machine: other builds may be running)\n",
-              OffscreenContext::renderer_string().c_str());
+  std::printf(
+      "bench/overlay: %dx%d 16-bit frames, %d phase meshes, %.0f triangles each, %d frames "
+      "per figure%s%s\n",
+      W, H, P, static_cast<double>(tris) / P, frames, no_mesh ? ", no mesh" : "",
+      no_ecg ? ", no ECG strip" : "");
+  std::printf("renderer: %s\n", OffscreenContext::renderer_string().c_str());
+  const char* lp = std::getenv("LP_NUM_THREADS");
+  std::printf("LP_NUM_THREADS=%s; shared 2-core machine (other builds may be running)\n",
+              lp ? lp : "(unset: one per core)");
   OverlayRenderer r;
   const auto t_up0 = Clock::now();
   r.set_series(series);
   glFinish();
   const double upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_up0).count();
-  OverlayStyle style;
-  style.mode = overlay_mode_from_string(mode);
+  std::printf("series upload (once): %.1f ms for %d meshes\n", upload_ms, P);
 
   // Floor: the same frames uploaded and drawn as one textured quad, read back.
   Program quad(kFullscreenVertexShader, kQuadFs, "bench quad");
@@ -173,7 +215,8 @@ int main(int argc, char** argv) {
       if (img.pixels.empty()) return;
     }
   };
-  auto run_overlay = [&](int n, std::vector<double>* ms) {
+  OverlayStyle style;
+  auto run_overlay = [&](int n, std::vector<double>* ms, std::vector<OverlayPassTimes>* pt) {
     for (int i = 0; i < n; ++i) {
       const auto t0 = Clock::now();
       OverlayText text;
@@ -182,29 +225,107 @@ int main(int argc, char** argv) {
       Image2D img =
           r.render(fr[i % 8], &proj, no_mesh ? -1 : i % P, style, no_ecg ? nullptr : &ecg, text);
       if (ms) ms->push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      if (pt) pt->push_back(r.pass_times());
       if (img.pixels.empty()) return;
     }
   };
+  auto row = [](const std::string& name, const Stats& s) {
+    std::printf("%-26s %8.1f %8.2f %8.2f %8.2f %9.2f\n", name.c_str(), s.fps, s.p50, s.p99, s.max,
+                s.cpu);
+  };
+
+  std::printf("before: %s\n", load_average().c_str());
   run_floor(20, nullptr);
-  run_overlay(20, nullptr);
-  std::vector<double> floor_ms, over_ms;
+  std::vector<double> floor_ms;
   auto t0 = Clock::now();
+  double c0 = cpu_ms();
   run_floor(frames, &floor_ms);
-  const double floor_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  t0 = Clock::now();
-  run_overlay(frames, &over_ms);
-  const double over_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  const Stats f = stats(floor_ms, floor_s), o = stats(over_ms, over_s);
-  std::printf("series upload (once): %.1f ms for %d meshes\n", upload_ms, P);
-  std::printf("%-26s %8s %8s %8s %8s\n", "", "frames/s", "p50 ms", "p99 ms", "max ms");
-  std::printf("%-26s %8.1f %8.2f %8.2f %8.2f\n", "textured quad (floor)", f.fps, f.p50, f.p99,
-              f.max);
-  std::printf("%-26s %8.1f %8.2f %8.2f %8.2f\n", ("overlay " + mode).c_str(), o.fps, o.p50, o.p99,
-              o.max);
-  std::printf("overlay / floor: %.2f x the frame time (p50), %.0f %% of the floor's frames/s\n",
-              o.p50 / f.p50, 100.0 * o.fps / f.fps);
-  std::printf("goal >= 30 frames/s and p99 <= 33 ms: %s\n",
-              (o.fps >= 30 && o.p99 <= 33) ? "met" : "NOT met");
+  Stats f = stats(floor_ms, std::chrono::duration<double>(Clock::now() - t0).count());
+  f.cpu = (cpu_ms() - c0) / frames;
+  std::printf("%-26s %8s %8s %8s %8s %9s\n", "", "frames/s", "p50 ms", "p99 ms", "max ms",
+              "CPU ms/f");
+  row("textured quad (floor)", f);
+  bool all_met = true;
+  std::vector<std::pair<std::string, Stats>> results;
+  for (const auto& mode : modes) {
+    style.mode = overlay_mode_from_string(mode);
+    run_overlay(20, nullptr, nullptr);
+    std::vector<double> over_ms;
+    t0 = Clock::now();
+    c0 = cpu_ms();
+    run_overlay(frames, &over_ms, nullptr);
+    Stats o = stats(over_ms, std::chrono::duration<double>(Clock::now() - t0).count());
+    o.cpu = (cpu_ms() - c0) / frames;
+    row("overlay " + mode, o);
+    if (!save.empty()) {
+      OverlayText text;
+      text.phase_caption = "PHASE 5/20";
+      ecg.now_s = 4.0;
+      const Image2D img =
+          r.render(fr[0], &proj, no_mesh ? -1 : 5, style, no_ecg ? nullptr : &ecg, text);
+      const std::string path = save + "/overlay_" + mode + ".ppm";
+      if (FILE* out = std::fopen(path.c_str(), "wb")) {
+        std::fprintf(out, "P6\n%d %d\n255\n", img.width, img.height);
+        std::fwrite(img.pixels.data(), 1, img.pixels.size(), out);
+        std::fclose(out);
+      } else {
+        std::fprintf(stderr, "bench_overlay: cannot write %s\n", path.c_str());
+        return 1;
+      }
+    }
+    results.emplace_back(mode, o);
+    all_met = all_met && o.fps >= 30 && o.p99 <= 33;
+  }
+  std::printf("after: %s\n", load_average().c_str());
+  for (const auto& [mode, o] : results)
+    std::printf(
+        "overlay %s / floor: %.2f x the frame time (p50), %.0f %% of the floor's frames/s; "
+        "goal >= 30 frames/s and p99 <= 33 ms: %s\n",
+        mode.c_str(), o.p50 / f.p50, 100.0 * o.fps / f.fps,
+        (o.fps >= 30 && o.p99 <= 33) ? "met" : "NOT met");
+
+  if (passes) {
+    // Where a frame's time goes: glFinish() after each pass (serialises the driver's threads,
+    // so the sum is a little above the frame time measured above).
+    const int n = std::max(20, frames / 5);
+    std::printf(
+        "per pass, median over %d frames (glFinish after each pass), wall ms | CPU ms of "
+        "all threads:\n",
+        n);
+    std::printf("%-24s %6s %6s %6s %6s %6s | %6s %6s %6s %6s %6s\n", "", "frame", "mesh", "annot",
+                "read", "sum", "frame", "mesh", "annot", "read", "sum");
+    r.set_profiling(true);
+    for (const auto& mode : modes) {
+      style.mode = overlay_mode_from_string(mode);
+      std::vector<OverlayPassTimes> pt, pc;
+      for (int i = 0; i < n; ++i) {
+        std::vector<OverlayPassTimes> one;
+        run_overlay(1, nullptr, &one);
+        pt.push_back(one.back());
+        pc.push_back(r.pass_cpu_times());
+      }
+      auto col = [](const std::vector<OverlayPassTimes>& v, double OverlayPassTimes::*m) {
+        std::vector<double> x;
+        for (const auto& t : v) x.push_back(t.*m);
+        return median(x);
+      };
+      auto sum = [](const std::vector<OverlayPassTimes>& v) {
+        std::vector<double> x;
+        for (const auto& t : v)
+          x.push_back(t.frame_ms + t.mesh_ms + t.annotations_ms + t.readback_ms);
+        return median(x);
+      };
+      using T = OverlayPassTimes;
+      std::printf("%-24s %6.2f %6.2f %6.2f %6.2f %6.2f | %6.2f %6.2f %6.2f %6.2f %6.2f\n",
+                  mode.c_str(), col(pt, &T::frame_ms), col(pt, &T::mesh_ms),
+                  col(pt, &T::annotations_ms), col(pt, &T::readback_ms), sum(pt),
+                  col(pc, &T::frame_ms), col(pc, &T::mesh_ms), col(pc, &T::annotations_ms),
+                  col(pc, &T::readback_ms), sum(pc));
+    }
+    r.set_profiling(false);
+    std::printf("at the end: %s\n", load_average().c_str());
+  }
+  std::printf("goal met in every mode measured: %s\n", all_met ? "yes" : "NO");
   glDeleteTextures(1, &tex);
   return 0;
 }

@@ -5,6 +5,7 @@
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <condition_variable>
@@ -333,13 +334,18 @@ Image2D read_rgb(int width, int height) {
   img.height = height;
   img.channels = 3;
   const std::size_t row = static_cast<std::size_t>(width) * 3;
-  std::vector<std::uint8_t> tmp(row * height);
+  // Straight into the image, then the rows flipped in place: no second frame-sized buffer (at
+  // 1024 x 1024 a temporary costs a fresh 3 MB allocation per frame, whose page faults and
+  // trimming were a large part of the frame time on llvmpipe).
+  img.pixels.resize(row * height);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, tmp.data());
+  glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, img.pixels.data());
   check_gl("glReadPixels");
-  img.pixels.resize(tmp.size());
-  for (int y = 0; y < height; ++y)
-    std::memcpy(img.pixels.data() + row * y, tmp.data() + row * (height - 1 - y), row);
+  for (int y = 0; y < height / 2; ++y) {
+    std::uint8_t* a = img.pixels.data() + row * y;
+    std::uint8_t* b = img.pixels.data() + row * (height - 1 - y);
+    std::swap_ranges(a, a + row, b);
+  }
   return img;
 }
 

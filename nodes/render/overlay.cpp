@@ -4,9 +4,11 @@
 #include "nodes/render/overlay.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <limits>
 #include <stdexcept>
 
@@ -36,6 +38,7 @@ layout(location = 1) in vec3 nrm;
 uniform mat4 clip;
 out vec3 p;
 out vec3 n;
+invariant gl_Position;  // the depth pre-pass and the colour pass must agree to the bit
 void main() {
   p = pos;
   n = nrm;
@@ -80,6 +83,38 @@ void main() {
 std::array<double, 4> row(const Projection& p, int r) {
   return {p.P[r * 4], p.P[r * 4 + 1], p.P[r * 4 + 2], p.P[r * 4 + 3]};
 }
+// Profiling: glFinish() and, since the last mark, the wall time and the process's CPU time (all
+// threads: the driver's rasteriser threads included), in ms.
+class PassClock {
+ public:
+  explicit PassClock(bool on) : on_(on) {
+    if (on_) glFinish();
+    now(t_, c_);
+  }
+  void mark(double& wall_ms, double& cpu_ms) {
+    if (!on_) return;
+    glFinish();
+    std::chrono::steady_clock::time_point t;
+    double c = 0;
+    now(t, c);
+    wall_ms = std::chrono::duration<double, std::milli>(t - t_).count();
+    cpu_ms = c - c_;
+    t_ = t;
+    c_ = c;
+  }
+
+ private:
+  static void now(std::chrono::steady_clock::time_point& t, double& cpu_ms) {
+    t = std::chrono::steady_clock::now();
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    cpu_ms = ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  }
+  bool on_;
+  std::chrono::steady_clock::time_point t_;
+  double c_ = 0;
+};
+
 double w_of(const Projection& p, const Vec3& x) {
   return p.P[8] * x.x + p.P[9] * x.y + p.P[10] * x.z + p.P[11];
 }
@@ -145,17 +180,82 @@ void MeshBuffers::clear() {
   for (auto& g : meshes_) {
     glDeleteBuffers(1, &g.vbo);
     glDeleteBuffers(1, &g.ibo);
+    glDeleteBuffers(1, &g.edge_ibo);
     glDeleteVertexArrays(1, &g.vao);
+    glDeleteVertexArrays(1, &g.edge_vao);
   }
   meshes_.clear();
   any_ = false;
 }
+
+namespace {
+
+// The distinct edges of a triangle list grouped by the number of triangles sharing them, and
+// whether the mesh is closed and consistently oriented (see MeshBuffers::closed_orientation).
+struct Topology {
+  std::vector<std::uint32_t> edge_indices;  // pairs, grouped by ascending sharing count
+  std::vector<MeshBuffers::EdgeGroup> groups;
+  bool closed_consistent = false;
+};
+
+Topology topology(const std::vector<std::array<std::uint32_t, 3>>& tris) {
+  // Each directed edge as (undirected key << 1 | direction): sorted, the two half-edges of a
+  // manifold edge are neighbours, one of each direction when the two triangles agree.
+  std::vector<std::uint64_t> half;
+  half.reserve(tris.size() * 3);
+  bool degenerate = false;
+  bool fits = true;
+  for (const auto& t : tris)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[k], b = t[(k + 1) % 3];
+      if (a == b) {
+        degenerate = true;
+        continue;
+      }
+      const std::uint64_t lo = std::min(a, b), hi = std::max(a, b);
+      if (hi >= (1u << 31)) fits = false;  // key needs 31 + 31 + 1 bits
+      half.push_back((((lo << 31) | hi) << 1) | (a < b ? 1u : 0u));
+    }
+  Topology top;
+  if (!fits) {
+    // More than 2^31 vertices: not worth a wider key; no edge list, no culling.
+    return top;
+  }
+  std::sort(half.begin(), half.end());
+  std::vector<std::pair<int, std::uint64_t>> edges;  // (sharing count, undirected key)
+  bool consistent = !degenerate;
+  for (std::size_t i = 0; i < half.size();) {
+    const std::uint64_t key = half[i] >> 1;
+    std::size_t j = i;
+    int forward = 0;
+    while (j < half.size() && (half[j] >> 1) == key) forward += static_cast<int>(half[j++] & 1u);
+    const int n = static_cast<int>(j - i);
+    if (n != 2 || forward != 1) consistent = false;
+    edges.emplace_back(n, key);
+    i = j;
+  }
+  std::stable_sort(edges.begin(), edges.end(),
+                   [](const auto& x, const auto& y) { return x.first < y.first; });
+  top.edge_indices.reserve(edges.size() * 2);
+  for (const auto& [n, key] : edges) {
+    if (top.groups.empty() || top.groups.back().shared_by != n)
+      top.groups.push_back({n, static_cast<GLsizei>(top.edge_indices.size()), 0});
+    top.edge_indices.push_back(static_cast<std::uint32_t>(key >> 31));
+    top.edge_indices.push_back(static_cast<std::uint32_t>(key & ((1u << 31) - 1)));
+    top.groups.back().count += 2;
+  }
+  top.closed_consistent = consistent && !tris.empty();
+  return top;
+}
+
+}  // namespace
 
 void MeshBuffers::add(const Mesh& m, std::size_t phase) {
   const std::size_t nv = m.vertices.size();
   std::vector<Vec3> normals(nv);
   std::vector<std::uint32_t> idx;
   idx.reserve(m.triangles.size() * 3);
+  double volume6 = 0;  // 6 x the signed volume
   for (std::size_t t = 0; t < m.triangles.size(); ++t) {
     const auto& tri = m.triangles[t];
     for (auto k : tri)
@@ -166,8 +266,10 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
     const Vec3 n =
         cross(m.vertices[tri[1]] - m.vertices[tri[0]], m.vertices[tri[2]] - m.vertices[tri[0]]);
     for (auto k : tri) normals[k] += n;
+    volume6 += dot(m.vertices[tri[0]], cross(m.vertices[tri[1]], m.vertices[tri[2]]));
     idx.insert(idx.end(), tri.begin(), tri.end());
   }
+  const Topology top = topology(m.triangles);
   std::vector<float> data;
   data.reserve(nv * 6);
   for (std::size_t v = 0; v < nv; ++v) {
@@ -186,20 +288,38 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
   glGenVertexArrays(1, &g.vao);
   glGenBuffers(1, &g.vbo);
   glGenBuffers(1, &g.ibo);
-  glBindVertexArray(g.vao);
   glBindBuffer(GL_ARRAY_BUFFER, g.vbo);
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * sizeof(float)), data.data(),
                GL_STATIC_DRAW);
-  glEnableVertexAttribArray(0);
-  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
-  glEnableVertexAttribArray(1);
-  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float),
-                        reinterpret_cast<void*>(3 * sizeof(float)));
+  auto attributes = [] {
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+    glEnableVertexAttribArray(1);
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float),
+                          reinterpret_cast<void*>(3 * sizeof(float)));
+  };
+  glBindVertexArray(g.vao);
+  attributes();
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
   glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint32_t)),
                idx.data(), GL_STATIC_DRAW);
+  // The same vertices, indexed by the distinct edges.
+  glGenVertexArrays(1, &g.edge_vao);
+  glGenBuffers(1, &g.edge_ibo);
+  glBindVertexArray(g.edge_vao);
+  attributes();
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.edge_ibo);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER,
+               static_cast<GLsizeiptr>(top.edge_indices.size() * sizeof(std::uint32_t)),
+               top.edge_indices.data(), GL_STATIC_DRAW);
   glBindVertexArray(0);
   g.count = static_cast<GLsizei>(idx.size());
+  g.edge_groups = top.groups;
+  // A closed mesh of (numerically) zero volume has no meaningful outside.
+  const Vec3 ext = hi_ - lo_;
+  const double scale = std::max({ext.x, ext.y, ext.z, 1e-30});
+  if (top.closed_consistent && std::abs(volume6) > 1e-9 * scale * scale * scale)
+    g.orientation = volume6 > 0 ? 1 : -1;
   meshes_.push_back(g);
 }
 
@@ -228,6 +348,21 @@ void MeshBuffers::draw(std::size_t phase) const {
   glBindVertexArray(0);
 }
 
+void MeshBuffers::draw_edges(std::size_t phase, const EdgeGroup& e) const {
+  const Gpu& g = meshes_.at(phase);
+  glBindVertexArray(g.edge_vao);
+  glDrawElements(
+      GL_LINES, e.count, GL_UNSIGNED_INT,
+      reinterpret_cast<void*>(static_cast<std::uintptr_t>(e.first) * sizeof(std::uint32_t)));
+  glBindVertexArray(0);
+}
+
+std::size_t MeshBuffers::edges(std::size_t phase) const {
+  std::size_t n = 0;
+  for (const auto& e : meshes_.at(phase).edge_groups) n += static_cast<std::size_t>(e.count) / 2;
+  return n;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 OverlayRenderer::OverlayRenderer()
@@ -247,7 +382,7 @@ void OverlayRenderer::set_series(std::shared_ptr<const MeshSeries> s) {
 }
 
 bool OverlayRenderer::mesh_clip(const Projection& p0, std::array<float, 16>& clip, Vec3& eye,
-                                std::vector<std::string>& warnings) const {
+                                std::vector<std::string>& warnings, bool* whole) const {
   Projection p = p0;
   const Vec3 lo = meshes_.lo(), hi = meshes_.hi();
   const Vec3 centre = (lo + hi) * 0.5;
@@ -267,6 +402,7 @@ bool OverlayRenderer::mesh_clip(const Projection& p0, std::array<float, 16>& cli
   const double far_mm = wmax * 1.05 + 1.0;
   const double near_mm = std::max(wmin * 0.95 - 1.0, far_mm * 1e-4);
   if (wmin <= near_mm) warnings.push_back("part of the mesh lies behind the X-ray source");
+  if (whole) *whole = wmin > near_mm;
   clip = projection_to_clip(p, near_mm, far_mm);
   eye = projection_centre(p);
   return true;
@@ -304,51 +440,124 @@ void OverlayRenderer::draw_frame(const XrayFrame& f, const OverlayStyle& s) {
   fullscreen_.draw();
 }
 
+namespace {
+
+// Back-face culling that leaves the picture unchanged. For a closed, consistently oriented mesh
+// wholly in front of the near plane, the front-most surface along any ray is a face whose
+// outward normal points at the source, and those faces cover the silhouette exactly; the other
+// half need not be rasterised. GL decides facing by the winding in window coordinates: with M
+// the 3x3 block of the clip matrix's x, y and w rows, a triangle whose winding normal n points
+// at the centre C has det[X1 - C, X2 - C, X3 - C] = (X1 - C).n < 0, so its window-space winding
+// has the sign of -det M. Returns whether culling is on (the caller turns it off).
+bool cull_far_side(const std::array<float, 16>& clip, int orientation, bool whole_in_front) {
+  if (orientation == 0 || !whole_in_front) {
+    glDisable(GL_CULL_FACE);
+    return false;
+  }
+  auto m = [&](int r, int c) { return static_cast<double>(clip[c * 4 + r]); };  // column-major
+  const int R[3] = {0, 1, 3};
+  const double det = m(R[0], 0) * (m(R[1], 1) * m(R[2], 2) - m(R[1], 2) * m(R[2], 1)) -
+                     m(R[0], 1) * (m(R[1], 0) * m(R[2], 2) - m(R[1], 2) * m(R[2], 0)) +
+                     m(R[0], 2) * (m(R[1], 0) * m(R[2], 1) - m(R[1], 1) * m(R[2], 0));
+  glFrontFace(det > 0 ? GL_CW : GL_CCW);  // "front": the winding normal points at the source
+  glCullFace(orientation > 0 ? GL_BACK : GL_FRONT);
+  glEnable(GL_CULL_FACE);
+  return true;
+}
+
+void no_culling() {
+  glDisable(GL_CULL_FACE);
+  glFrontFace(GL_CCW);
+  glCullFace(GL_BACK);
+}
+
+// The window-space rectangle (GL's bottom-left origin) that holds the projection of the box
+// lo..hi, grown by `margin` pixels and clipped to the target; false when a corner is not in
+// front of the source (then the projection is unbounded).
+bool projected_box(const std::array<float, 16>& clip, const Vec3& lo, const Vec3& hi, int width,
+                   int height, int margin, std::array<int, 4>& xywh) {
+  double x0 = std::numeric_limits<double>::max(), y0 = x0, x1 = -x0, y1 = -x0;
+  for (int k = 0; k < 8; ++k) {
+    const double X[4] = {k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z, 1.0};
+    double c[4] = {0, 0, 0, 0};
+    for (int r = 0; r < 4; ++r)
+      for (int j = 0; j < 4; ++j) c[r] += static_cast<double>(clip[j * 4 + r]) * X[j];
+    if (!(c[3] > 0)) return false;
+    const double wx = (c[0] / c[3] + 1) * 0.5 * width, wy = (c[1] / c[3] + 1) * 0.5 * height;
+    x0 = std::min(x0, wx);
+    x1 = std::max(x1, wx);
+    y0 = std::min(y0, wy);
+    y1 = std::max(y1, wy);
+  }
+  const double big = 4.0 * (width + height);  // keep the casts in range
+  const int ix0 = std::max(0, static_cast<int>(std::floor(std::max(x0, -big))) - margin);
+  const int iy0 = std::max(0, static_cast<int>(std::floor(std::max(y0, -big))) - margin);
+  const int ix1 = std::min(width, static_cast<int>(std::ceil(std::min(x1, big))) + margin);
+  const int iy1 = std::min(height, static_cast<int>(std::ceil(std::min(y1, big))) + margin);
+  xywh = {ix0, iy0, std::max(0, ix1 - ix0), std::max(0, iy1 - iy0)};
+  return true;
+}
+
+}  // namespace
+
 void OverlayRenderer::draw_mesh(const std::array<float, 16>& clip, const Vec3& eye, int phase,
-                                const OverlayStyle& s, int width, int height) {
+                                const OverlayStyle& s, int width, int height, bool whole) {
   GLint prev_fbo = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &prev_fbo);
+  const auto ph = static_cast<std::size_t>(phase);
+  const int orientation = meshes_.closed_orientation(ph);
   const Rgba col{s.color[0], s.color[1], s.color[2], std::clamp(s.opacity, 0.0f, 1.0f)};
-  glDisable(GL_CULL_FACE);
+  no_culling();
   if (s.mode == OverlayMode::Surface || s.mode == OverlayMode::SurfaceOutline) {
+    glClear(GL_DEPTH_BUFFER_BIT);
+    glEnable(GL_DEPTH_TEST);
+    cull_far_side(clip, orientation, whole);
+    // Pass 1: depth only (no varyings, no shading), so pass 2 blends the front-most surface once
+    // per pixel.
+    mask_prog_.use();
+    glUniformMatrix4fv(mask_prog_.uniform("clip"), 1, GL_FALSE, clip.data());
+    glDepthFunc(GL_LESS);
+    glDepthMask(GL_TRUE);
+    glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+    meshes_.draw(ph);
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
     surface_prog_.use();
     glUniformMatrix4fv(surface_prog_.uniform("clip"), 1, GL_FALSE, clip.data());
     glUniform3f(surface_prog_.uniform("eye"), static_cast<float>(eye.x), static_cast<float>(eye.y),
                 static_cast<float>(eye.z));
     glUniform4fv(surface_prog_.uniform("color"), 1, col.data());
-    glClear(GL_DEPTH_BUFFER_BIT);
-    glEnable(GL_DEPTH_TEST);
-    // Pass 1: depth only, so pass 2 blends the front-most surface once per pixel.
-    glDepthFunc(GL_LESS);
-    glDepthMask(GL_TRUE);
-    glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
-    meshes_.draw(static_cast<std::size_t>(phase));
-    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
     glDepthFunc(GL_EQUAL);
     glDepthMask(GL_FALSE);
     glEnable(GL_BLEND);
     glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-    meshes_.draw(static_cast<std::size_t>(phase));
+    meshes_.draw(ph);
     glDisable(GL_BLEND);
     glDepthMask(GL_TRUE);
     glDepthFunc(GL_LESS);
     glDisable(GL_DEPTH_TEST);
+    no_culling();
   }
   if (s.mode == OverlayMode::Wireframe) {
     surface_prog_.use();
     glUniformMatrix4fv(surface_prog_.uniform("clip"), 1, GL_FALSE, clip.data());
     glUniform3f(surface_prog_.uniform("eye"), static_cast<float>(eye.x), static_cast<float>(eye.y),
                 static_cast<float>(eye.z));
-    glUniform4fv(surface_prog_.uniform("color"), 1, col.data());
     glDisable(GL_DEPTH_TEST);
     glEnable(GL_BLEND);
     glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-    glPolygonMode(GL_FRONT_AND_BACK, GL_LINE);
-    meshes_.draw(static_cast<std::size_t>(phase));
-    glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
+    // Every distinct edge once, as a line. Drawn as the outlines of its triangles (polygon mode
+    // GL_LINE), an edge shared by k triangles would be blended k times; blending the same colour
+    // once with opacity 1 - (1 - a)^k gives that look at a fraction of the cost.
+    for (const auto& g : meshes_.edge_groups(ph)) {
+      Rgba c = col;
+      c[3] = 1.0f - std::pow(1.0f - col[3], static_cast<float>(std::max(g.shared_by, 1)));
+      glUniform4fv(surface_prog_.uniform("color"), 1, c.data());
+      meshes_.draw_edges(ph, g);
+    }
     glDisable(GL_BLEND);
   }
   if (s.mode == OverlayMode::Outline || s.mode == OverlayMode::SurfaceOutline) {
+    const int radius = std::clamp(s.line_width, 1, 8);
     mask_fb_.ensure(width, height, false, GL_R8);
     mask_fb_.bind();
     glClearColor(0, 0, 0, 0);
@@ -356,21 +565,32 @@ void OverlayRenderer::draw_mesh(const std::array<float, 16>& clip, const Vec3& e
     mask_prog_.use();
     glUniformMatrix4fv(mask_prog_.uniform("clip"), 1, GL_FALSE, clip.data());
     glDisable(GL_DEPTH_TEST);
-    meshes_.draw(static_cast<std::size_t>(phase));
+    cull_far_side(clip, orientation, whole);  // the near side covers the silhouette exactly
+    meshes_.draw(ph);
+    no_culling();
     glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(prev_fbo));
     glViewport(0, 0, width, height);
+    // The edge test runs only where the silhouette can be: the projected bounds of the meshes.
+    std::array<int, 4> box{};
+    const bool boxed =
+        projected_box(clip, meshes_.lo(), meshes_.hi(), width, height, radius + 2, box);
+    if (boxed) {
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(box[0], box[1], box[2], box[3]);
+    }
     outline_prog_.use();
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(GL_TEXTURE_2D, mask_fb_.color_texture());
     glUniform1i(outline_prog_.uniform("mask"), 0);
-    glUniform1i(outline_prog_.uniform("radius"), std::clamp(s.line_width, 1, 8));
+    glUniform1i(outline_prog_.uniform("radius"), radius);
     const Rgba oc{s.color[0], s.color[1], s.color[2],
                   s.mode == OverlayMode::Outline ? std::max(col[3], 0.9f) : 1.0f};
     glUniform4fv(outline_prog_.uniform("color"), 1, oc.data());
     glEnable(GL_BLEND);
     glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-    fullscreen_.draw();
+    if (!boxed || (box[2] > 0 && box[3] > 0)) fullscreen_.draw();
     glDisable(GL_BLEND);
+    glDisable(GL_SCISSOR_TEST);
   }
   check_gl("overlay mesh");
 }
@@ -386,7 +606,11 @@ std::vector<std::string> OverlayRenderer::draw(const XrayFrame& frame, const Pro
                              std::to_string(frame.pixels.size()));
   if (frame.bits != 8 && frame.bits != 16)
     throw std::runtime_error("frame: expected 8 or 16 bits, found " + std::to_string(frame.bits));
+  PassClock clock(profiling_);
+  times_ = {};
+  cpu_times_ = {};
   draw_frame(frame, style);
+  clock.mark(times_.frame_ms, cpu_times_.frame_ms);
   if (projection && series_ && phase >= 0 && static_cast<std::size_t>(phase) < meshes_.size()) {
     Projection p = *projection;
     if (p.width <= 0 || p.height <= 0) {
@@ -395,10 +619,13 @@ std::vector<std::string> OverlayRenderer::draw(const XrayFrame& frame, const Pro
     }
     std::array<float, 16> clip{};
     Vec3 eye;
-    if (mesh_clip(p, clip, eye, warnings))
-      draw_mesh(clip, eye, phase, style, frame.width, frame.height);
+    bool whole = false;
+    if (mesh_clip(p, clip, eye, warnings, &whole))
+      draw_mesh(clip, eye, phase, style, frame.width, frame.height, whole);
   }
+  clock.mark(times_.mesh_ms, cpu_times_.mesh_ms);
   draw_annotations(frame.width, frame.height, ecg, text);
+  clock.mark(times_.annotations_ms, cpu_times_.annotations_ms);
   check_gl("overlay");
   return warnings;
 }
@@ -411,7 +638,10 @@ Image2D OverlayRenderer::render(const XrayFrame& frame, const Projection* projec
   target_.bind();
   auto w = draw(frame, projection, phase, style, ecg, text);
   if (geometry_warnings) *geometry_warnings = std::move(w);
-  return read_rgb(frame.width, frame.height);
+  PassClock clock(profiling_);
+  Image2D img = read_rgb(frame.width, frame.height);
+  clock.mark(times_.readback_ms, cpu_times_.readback_ms);
+  return img;
 }
 
 Image2D OverlayRenderer::render_mask(const Projection& projection, int phase, int width,

@@ -37,7 +37,10 @@ std::array<float, 16> projection_to_clip(const Projection& p, double near_mm, do
 Vec3 projection_centre(const Projection& p);
 
 /// Triangle meshes on the GPU: one vertex/index buffer pair per mesh (per phase), with
-/// area-weighted vertex normals; uploaded once, drawn by index.
+/// area-weighted vertex normals; uploaded once, drawn by index. Each phase also gets an index
+/// buffer of its distinct edges (for wireframes: each edge drawn once, however many triangles
+/// share it) and a topology check: whether the mesh is closed and consistently oriented, and
+/// which way (for back-face culling that leaves the picture unchanged).
 class MeshBuffers {
  public:
   MeshBuffers();
@@ -52,6 +55,26 @@ class MeshBuffers {
   /// Binds the phase's vertex array (attribute 0 position, 1 normal) and draws its triangles.
   void draw(std::size_t phase) const;
   std::size_t triangles(std::size_t phase) const { return meshes_.at(phase).count / 3; }
+
+  /// Distinct edges of a phase, grouped by how many triangles share them (2 in a closed
+  /// manifold mesh; 1 on a boundary; more where the mesh is not manifold).
+  struct EdgeGroup {
+    int shared_by = 0;
+    GLsizei first = 0, count = 0;  // in indices (2 per edge)
+  };
+  const std::vector<EdgeGroup>& edge_groups(std::size_t phase) const {
+    return meshes_.at(phase).edge_groups;
+  }
+  /// Draws one group of the phase's edges as GL_LINES (attributes as draw()).
+  void draw_edges(std::size_t phase, const EdgeGroup& g) const;
+  std::size_t edges(std::size_t phase) const;
+
+  /// +1: the phase's mesh is closed (every edge shared by exactly two triangles that traverse
+  /// it in opposite directions, no degenerate triangle) with its triangles wound
+  /// counter-clockwise seen from outside (positive signed volume); -1: closed, wound the other
+  /// way; 0: not closed or not consistently oriented (no culling may be assumed).
+  int closed_orientation(std::size_t phase) const { return meshes_.at(phase).orientation; }
+
   /// Axis-aligned bounds of all phases (mm), for depth ranges and cameras.
   Vec3 lo() const { return lo_; }
   Vec3 hi() const { return hi_; }
@@ -61,6 +84,9 @@ class MeshBuffers {
   struct Gpu {
     GLuint vao = 0, vbo = 0, ibo = 0;
     GLsizei count = 0;
+    GLuint edge_vao = 0, edge_ibo = 0;
+    std::vector<EdgeGroup> edge_groups;
+    int orientation = 0;
   };
   void clear();
   void add(const Mesh& m, std::size_t phase);
@@ -103,6 +129,17 @@ struct OverlayText {
   std::vector<std::string> lines;
 };
 
+/// Wall time of each pass of the last frame drawn with profiling on (OverlayRenderer::
+/// set_profiling): every pass ends in glFinish(), so a figure includes the rasterisation of that
+/// pass by the driver's threads. Profiling serialises the passes and so slows the frame a little;
+/// it is for benchmarks and diagnosis, off by default.
+struct OverlayPassTimes {
+  double frame_ms = 0;        // frame texture upload + window/level pass
+  double mesh_ms = 0;         // the phase mesh in the chosen mode
+  double annotations_ms = 0;  // ECG strip, caption, warnings
+  double readback_ms = 0;     // glReadPixels + row flip into the Image2D (render() only)
+};
+
 /// Draws overlays into the current context. Create it with the context current; keep one per
 /// context. Not thread-safe (one context, one thread at a time).
 class OverlayRenderer {
@@ -136,12 +173,20 @@ class OverlayRenderer {
   /// Draws only the 2-D annotations (ECG strip, caption, warnings) over the bound framebuffer.
   void draw_annotations(int width, int height, const EcgStrip* ecg, const OverlayText& text);
 
+  /// Per-pass timing (see OverlayPassTimes); off by default.
+  void set_profiling(bool on) { profiling_ = on; }
+  const OverlayPassTimes& pass_times() const { return times_; }
+  /// The same passes in CPU time of the whole process (all threads, the driver's included): a
+  /// measure of the work that a loaded machine does not blur as much as wall time.
+  const OverlayPassTimes& pass_cpu_times() const { return cpu_times_; }
+
  private:
+  // `whole`: set to whether the whole mesh lies in front of the near plane (nothing clipped).
   bool mesh_clip(const Projection& p, std::array<float, 16>& clip, Vec3& eye,
-                 std::vector<std::string>& warnings) const;
+                 std::vector<std::string>& warnings, bool* whole = nullptr) const;
   void draw_frame(const XrayFrame& f, const OverlayStyle& s);
   void draw_mesh(const std::array<float, 16>& clip, const Vec3& eye, int phase,
-                 const OverlayStyle& s, int width, int height);
+                 const OverlayStyle& s, int width, int height, bool whole);
 
   std::shared_ptr<const MeshSeries> series_;
   MeshBuffers meshes_;
@@ -151,6 +196,8 @@ class OverlayRenderer {
   GLuint frame_tex_ = 0;
   int tex_w_ = 0, tex_h_ = 0;
   Framebuffer target_, mask_fb_;
+  bool profiling_ = false;
+  OverlayPassTimes times_, cpu_times_;
 };
 
 }  // namespace cathflow::render
