@@ -6,10 +6,11 @@
 //   2. RVSC p09: 0020 from the expert contour shrunk by 20 %; 0022 (ED) the same, then 0023 (ES)
 //      from the ED result shrunk by init_shrink;
 //   3. speed: ms per snake per slice, and 12 slices x 20 phases x 2 snakes (LV endo + epi).
-// Usage: bench_snakes [--detail] [--quick] [--set=param=value ...]; reads ../shared/data when
-// present. --detail prints every slice-phase of the propagation (status, Dice, contour distance,
-// the truth's level);
-// --quick stops after the phantom propagation's scores.
+// Usage: bench_snakes [--detail] [--quick] [--speed] [--set=param=value ...]; reads ../shared/data
+// when present. --detail prints every slice-phase of the propagation (status, Dice, contour
+// distance, the truth's level);
+// --quick stops after the phantom propagation's scores; --speed times the LV endo + epi
+// propagation with and without the partial-volume step (twice each) after the propagation.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -55,7 +56,7 @@ std::vector<Point2> polygon_of(const nlohmann::json& j) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  bool detail = false, quick = false;
+  bool detail = false, quick = false, speed = false;
   SnakeParams sp;
   PropagationParams pp;
   for (int a = 1; a < argc; ++a) {
@@ -64,6 +65,8 @@ int main(int argc, char** argv) {
       detail = true;
     else if (arg == "--quick")
       quick = true;
+    else if (arg == "--speed")
+      speed = true;
     else if (arg.rfind("--set=", 0) == 0) {
       // --set=name=value: a snake or propagation param of the phantom runs (for settings search)
       const std::string kv = arg.substr(6);
@@ -92,15 +95,17 @@ int main(int argc, char** argv) {
         pp.end_phase_contrast_fraction = v;
       else if (k == "init_shrink")
         pp.init_shrink = v;
+      else if (k == "partial_volume")
+        pp.partial_volume = v != 0;
       else {
         std::fprintf(stderr, "bench_snakes: unknown param '%s'\n", k.c_str());
         return 2;
       }
     } else {
-      std::fprintf(
-          stderr,
-          "bench_snakes: unknown argument '%s' (expected --detail, --quick, --set=name=value)\n",
-          arg.c_str());
+      std::fprintf(stderr,
+                   "bench_snakes: unknown argument '%s' (expected --detail, --quick, --speed, "
+                   "--set=name=value)\n",
+                   arg.c_str());
       return 2;
     }
   }
@@ -221,6 +226,36 @@ int main(int argc, char** argv) {
             d < 0.95 || m > 1 ? "  <-- below goal" : "");
     }
   }
+  // Speed: LV endo + epi over 12 slices x 20 phases.
+  const auto& s0 = model.shape(0);
+  (void)s0;
+  std::vector<Point2> epi_start;
+  {
+    // The epicardium: the truth endocardium grown outward by 70 % of the wall (a start near it).
+    const Point2 c = centroid(*truth0);
+    const double r_endo = std::sqrt(std::abs(signed_area(*truth0)) / M_PI);
+    const double wall_px =
+        (model.shape(0).lv_outer.semi_axes.x - model.shape(0).lv_blood.semi_axes.x) / g.spacing[0];
+    epi_start = scale_about_centroid(*truth0, (r_endo + 0.7 * wall_px) / r_endo);
+    (void)c;
+  }
+  if (speed) {
+    // The partial-volume step's cost: LV endo + epi with and without it, same run, same load.
+    for (int rep = 0; rep < 2; ++rep)
+      for (bool pv : {false, true}) {
+        PropagationParams q = pp;
+        q.partial_volume = pv;
+        t0 = Clock::now();
+        const auto r2 = propagate_snakes(
+            vols,
+            {stack_with({{"lv_endo", test::half_radius_circle(*truth0)}, {"lv_epi", epi_start}})},
+            sp, q);
+        std::printf("LV endo + epi propagation, partial_volume %s: %.2f s (%zu entries)\n",
+                    pv ? "on " : "off", secs(t0), r2.diagnostics["entries"].size());
+      }
+    fs::remove_all(tmp);
+    return 0;
+  }
   if (quick) {
     std::printf(
         "propagation %.2f s: %zu on, missed %d, spurious %d, apex tip %d, knife edge %d; Dice "
@@ -252,19 +287,6 @@ int main(int argc, char** argv) {
       j.start = start;
       jobs.push_back(std::move(j));
     }
-  }
-  // Speed: LV endo + epi over 12 slices x 20 phases.
-  const auto& s0 = model.shape(0);
-  (void)s0;
-  std::vector<Point2> epi_start;
-  {
-    // The epicardium: the truth endocardium grown outward by 70 % of the wall (a start near it).
-    const Point2 c = centroid(*truth0);
-    const double r_endo = std::sqrt(std::abs(signed_area(*truth0)) / M_PI);
-    const double wall_px =
-        (model.shape(0).lv_outer.semi_axes.x - model.shape(0).lv_blood.semi_axes.x) / g.spacing[0];
-    epi_start = scale_about_centroid(*truth0, (r_endo + 0.7 * wall_px) / r_endo);
-    (void)c;
   }
   t0 = Clock::now();
   const auto prop2 = propagate_snakes(
