@@ -180,6 +180,23 @@ TEST_CASE("unenhanced phantom: LV endocardium over all slices and phases", "[sna
     worst_total = std::max(worst_total, std::abs(corrected / tv - 1));
     worst_total_plain = std::max(worst_total_plain, std::abs(disks / tv - 1));
   }
+  // Off: no estimate is carried (the surface then falls back to its fixed end thickness), and
+  // the contours are the same.
+  PropagationParams off;
+  off.partial_volume = false;
+  const PropagationResult res_off = propagate_snakes(vols, {init}, SnakeParams{}, off);
+  REQUIRE(res_off.stacks.size() == res.stacks.size());
+  for (std::size_t p = 0; p < res_off.stacks.size(); ++p) {
+    REQUIRE(res_off.stacks[p].slices.size() == res.stacks[p].slices.size());
+    for (std::size_t i = 0; i < res_off.stacks[p].slices.size(); ++i)
+      for (std::size_t c = 0; c < res_off.stacks[p].slices[i].contours.size(); ++c) {
+        const Contour& a = res_off.stacks[p].slices[i].contours[c];
+        CHECK(a.fill_fraction == -1);
+        CHECK(a.partial_volume_below_mm3 == 0);
+        CHECK(a.partial_volume_above_mm3 == 0);
+        CHECK(a.samples == res.stacks[p].slices[i].contours[c].samples);
+      }
+  }
   std::printf(
       "partial volume at the ends (every 3rd phase): worst end-region error %.2f ml (method of "
       "disks without the estimate %.2f ml); stack volume worst %.2f %% (without %.2f %%)\n",
