@@ -5,9 +5,11 @@
 // message, which the editor and the run's progress snapshots show) `stall_ms` after its last
 // frame or heartbeat; a producer process that has gone (killed, crashed) is a warning too, and
 // the node watches the segment name until a restarted producer recreates it, then goes on with
-// its frames — no restart of cathflow (on_producer_gone = "fail" ends the stream instead). The
-// image itself cannot change while no frame comes (render.Overlay draws per frame); the first
-// frame after the gap carries the overlay's "FRAMES INTERRUPTED" warning.
+// its frames — no restart of cathflow (on_producer_gone = "fail" ends the stream instead). While
+// no frame comes, the last one is sent again every `hold_ms` (same pixels, frame number and
+// acquisition time: a last-image hold), so the overlay, which draws per frame, redraws it marked
+// "FRAMES STALLED" instead of leaving a frozen image that looks live; the first new frame after
+// the gap carries the overlay's "FRAMES INTERRUPTED" warning.
 #include <chrono>
 #include <memory>
 #include <optional>
@@ -33,9 +35,13 @@ class FrameGrabberShm final : public Node {
                "process gone, e.g. killed). A vanished producer is a warning too: the node "
                "keeps opening the segment name until a restarted producer has recreated it, and "
                "goes on with the new producer's frames, with a warning saying when it resumed "
-               "(on_producer_gone = fail: the stream ends with an error instead). Sequence "
-               "numbers keep increasing across a restart. A bad header (magic, version, sizes "
-               "that overflow the segment) is refused.")
+               "(on_producer_gone = fail: the stream ends with an error instead). While "
+               "stalled or gone, the last frame is sent again every `hold_ms` (a last-image "
+               "hold: same pixels, frame_number and acquisition timestamp, a new sequence "
+               "number), so render.Overlay redraws it marked FRAMES STALLED. Sequence numbers "
+               "count the messages sent and keep increasing across a restart; frame_number is "
+               "the producer's own counter. A bad header (magic, version, sizes that overflow "
+               "the segment) is refused.")
         .output("frames", "XrayFrame",
                 "the frames; timestamp = the producer's acquisition time (CLOCK_MONOTONIC) "
                 "on the run clock")
@@ -53,6 +59,10 @@ class FrameGrabberShm final : public Node {
                    .with_unit("s"))
         .param(ParamDecl::integer("max_frames", 0, "stop after this many frames (0 = no limit)")
                    .range(0, 1000000000))
+        .param(ParamDecl::real("hold_ms", 100,
+                               "while stalled, send the last frame again this often (0 = never)")
+                   .range(0, 10000)
+                   .with_unit("ms"))
         .param(ParamDecl::choice("on_producer_gone", "wait", {"wait", "fail"},
                                  "when the producer process has gone: wait for a restarted one "
                                  "(a warning meanwhile), or end the stream with an error"))
@@ -66,6 +76,7 @@ class FrameGrabberShm final : public Node {
     open_timeout_s_ = p.get_float("open_timeout_s");
     max_frames_ = static_cast<std::uint64_t>(p.get_int("max_frames"));
     fail_when_gone_ = p.get_enum("on_producer_gone") == "fail";
+    hold_ms_ = p.get_float("hold_ms");
   }
 
   void interrupt() override { interrupted_ = true; }
@@ -93,6 +104,7 @@ class FrameGrabberShm final : public Node {
     for (;;) {
       if (ctx.stop_requested() || interrupted_) return false;
       if (gone_ && !reconnect(ctx)) {
+        if (hold(ctx)) return true;
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
         continue;
       }
@@ -126,8 +138,8 @@ class FrameGrabberShm final : public Node {
         }
         EmitMeta meta;
         meta.timestamp_ns = ts;
-        meta.seq = seq_base_ + frame_.frame_number;
-        last_seq_ = meta.seq;
+        meta.seq = next_seq_++;
+        last_frame_ = f;
         ctx.emit("frames", std::shared_ptr<const XrayFrame>(std::move(f)), meta);
         ++emitted_;
         return max_frames_ == 0 || emitted_ < max_frames_;
@@ -142,6 +154,7 @@ class FrameGrabberShm final : public Node {
                                    ", silent for " + std::to_string(silence) + " ms";
           if (fail_when_gone_) throw std::runtime_error(what);
           ctx.warn(what + "; waiting for a restarted producer");
+          if (!stalled_) last_hold_ = {};
           stalled_ = true;
           gone_ = true;
           gone_pid_ = reader_->header().producer_pid;
@@ -149,9 +162,11 @@ class FrameGrabberShm final : public Node {
         }
         if (!stalled_) {
           stalled_ = true;
+          last_hold_ = {};
           ctx.warn("producer stalled: no frame for " + std::to_string(silence) + " ms (limit " +
                    std::to_string(stall_ms_) + " ms)");
         }
+        if (hold(ctx)) return true;
       }
       std::this_thread::sleep_for(poll);
     }
@@ -160,6 +175,19 @@ class FrameGrabberShm final : public Node {
   bool stalled() const { return stalled_; }
 
  private:
+  // While stalled: sends the last frame again when hold_ms has passed since the last time.
+  bool hold(Context& ctx) {
+    if (!stalled_ || hold_ms_ <= 0 || !last_frame_) return false;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_hold_ < std::chrono::duration<double, std::milli>(hold_ms_)) return false;
+    last_hold_ = now;
+    EmitMeta meta;
+    meta.timestamp_ns = last_frame_->timestamp_ns;
+    meta.seq = next_seq_++;
+    ctx.emit("frames", last_frame_, meta);
+    return true;
+  }
+
   // After the producer has gone: opens the segment name again; true once it belongs to a new,
   // live producer (a restarted grabber recreates it). Anything else (the old segment still
   // there, none yet, a header being written) is tried again later.
@@ -169,7 +197,6 @@ class FrameGrabberShm final : public Node {
       if (r->header().producer_pid == gone_pid_ || !r->producer_alive()) return false;
       drops_before_ += reader_->dropped();
       reader_ = std::move(r);
-      seq_base_ = last_seq_ + 1;
       gone_ = false;
       ++restarts_;
       ctx.warn("shared memory '" + segment_ + "': a new producer (pid " +
@@ -189,7 +216,10 @@ class FrameGrabberShm final : public Node {
   RingFrame frame_;
   bool stalled_ = false, gone_ = false, fail_when_gone_ = false, have_offset_ = false;
   std::uint32_t gone_pid_ = 0;
-  std::uint64_t seq_base_ = 0, last_seq_ = 0, drops_before_ = 0, restarts_ = 0;
+  std::uint64_t next_seq_ = 0, drops_before_ = 0, restarts_ = 0;
+  double hold_ms_ = 100;
+  std::shared_ptr<const XrayFrame> last_frame_;
+  std::chrono::steady_clock::time_point last_hold_{};
   std::int64_t clock_offset_ns_ = 0, last_ts_ = 0;
   std::atomic<bool> interrupted_{false};
 };

@@ -100,7 +100,9 @@ class Overlay final : public Node {
                     "registration's convention exactly (u right, v down, (0,0) the centre of "
                     "the first pixel), as a translucent surface, a wireframe or a silhouette "
                     "outline; then an ECG strip with R-peak markers, the phase, and plain "
-                    "warnings when the ECG, the frames or the tracking are stale. Outputs the "
+                    "warnings when the ECG, the frames or the tracking are stale (a frame with the "
+                    "previous one's acquisition time and number is that frame held by a stalled "
+                    "source: FRAMES STALLED). Outputs the "
                     "composed frame (RGB, the frame's size). Renders offscreen (EGL, no display "
                     "needed).")
         .input("frame", "XrayFrame", "the live X-ray frames")
@@ -120,6 +122,8 @@ class Overlay final : public Node {
         .output("image", "Image2D", "the composed frame, RGB 8 bit, the frame's size")
         .output("status", "String",
                 "per frame, what the image shows, as JSON: {\"t_s\" frame time, \"seq\", "
+                "\"frame_number\", \"held\" (the previous frame again: a source's last-image "
+                "hold), \"drawn_at_s\" (run clock when drawn, live runs; else null), "
                 "\"phase\", \"phase_count\", \"phase_stale\" (fallback phase), "
                 "\"drawn_phase\" (-1 = no mesh), \"tracking\" (\"ok\", \"lost\", "
                 "\"stale\" or \"none\" without a pose), \"projection_t_s\" (time of the "
@@ -290,17 +294,31 @@ class Overlay final : public Node {
       text.warnings.push_back("ECG STALE: " + fmt("%.1f", t_frame - history_.last_end_s()) +
                               " S OLD");
 
-    // Frames.
-    if (ctx.is_live() && frame_max_age_s_ > 0) {
-      const double delay = ctx.now_ns() * 1e-9 - t_frame;
-      if (delay > frame_max_age_s_)
-        text.warnings.push_back("FRAME DELAYED: " + fmt("%.0f", delay * 1000) + " MS");
+    // Frames. A frame with the (non-zero) acquisition time and number of the previous one is that
+    // frame held by its source (a stalled grabber's last-image hold): marked as such, never as
+    // live.
+    const bool held = have_prev_frame_ && frame->timestamp_ns != 0 &&
+                      frame->timestamp_ns == prev_frame_ns_ &&
+                      frame->frame_number == prev_frame_number_;
+    if (held) {
+      text.warnings.push_back(ctx.is_live()
+                                  ? "FRAMES STALLED: NO NEW FRAME FOR " +
+                                        fmt("%.0f", (ctx.now_ns() * 1e-9 - t_frame) * 1000) + " MS"
+                                  : std::string("FRAMES STALLED: LAST FRAME HELD"));
+    } else {
+      if (ctx.is_live() && frame_max_age_s_ > 0) {
+        const double delay = ctx.now_ns() * 1e-9 - t_frame;
+        if (delay > frame_max_age_s_)
+          text.warnings.push_back("FRAME DELAYED: " + fmt("%.0f", delay * 1000) + " MS");
+      }
+      if (frame_gap_s_ > 0 && have_prev_frame_ && t_frame - prev_frame_s_ > frame_gap_s_)
+        text.warnings.push_back("FRAMES INTERRUPTED: " + fmt("%.1f", t_frame - prev_frame_s_) +
+                                " S GAP");
     }
-    if (frame_gap_s_ > 0 && have_prev_frame_ && t_frame - prev_frame_s_ > frame_gap_s_)
-      text.warnings.push_back("FRAMES INTERRUPTED: " + fmt("%.1f", t_frame - prev_frame_s_) +
-                              " S GAP");
     have_prev_frame_ = true;
     prev_frame_s_ = t_frame;
+    prev_frame_ns_ = frame->timestamp_ns;
+    prev_frame_number_ = frame->frame_number;
 
     // Tracking (decided above, with the projection).
     if (!tracking_warning.empty()) text.warnings.push_back(tracking_warning);
@@ -329,6 +347,9 @@ class Overlay final : public Node {
       nlohmann::ordered_json st;
       st["t_s"] = t_frame;
       st["seq"] = fm.seq;
+      st["frame_number"] = frame->frame_number;
+      st["held"] = held;
+      st["drawn_at_s"] = ctx.is_live() ? nlohmann::ordered_json(ctx.now_ns() * 1e-9) : nullptr;
       st["phase"] = phase->phase_index;
       st["phase_count"] = phase->phase_count;
       st["phase_stale"] = phase->stale;
@@ -370,6 +391,8 @@ class Overlay final : public Node {
   std::deque<std::int64_t> rpeaks_;
   bool have_prev_frame_ = false;
   double prev_frame_s_ = 0;
+  std::int64_t prev_frame_ns_ = 0;
+  std::uint64_t prev_frame_number_ = 0;
   std::string last_warning_;
   std::shared_ptr<const Projection> held_proj_;  // the last projection while tracking was good
   std::int64_t held_proj_t_ns_ = 0;
