@@ -8,7 +8,11 @@
 // beside the figures (the machine is shared), then a per-pass breakdown (frame, mesh,
 // annotations, read-back; glFinish() after each pass) of each mode.
 //   bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] [--no-ecg]
-//                 [--no-mesh] [--no-passes] [--save FOLDER]   (FOLDER: one frame per mode, PPM)
+//                 [--no-mesh] [--no-passes] [--steady-malloc] [--save FOLDER]
+// --save writes one composed frame per mode (PPM) into FOLDER; --steady-malloc stops glibc from
+// trimming the heap between frames (see below).
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -100,7 +104,7 @@ void main() { float g = texture(img, vec2(uv.x, 1.0 - uv.y)).r * 16.0; frag = ve
 int main(int argc, char** argv) {
   int frames = 300;
   std::vector<std::string> modes = {"surface", "wireframe", "outline", "surface_outline"};
-  bool no_ecg = false, no_mesh = false, passes = true;
+  bool no_ecg = false, no_mesh = false, passes = true, steady_malloc = false;
   std::string save;  // folder for one composed frame per mode (PPM), to look at
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
@@ -111,6 +115,8 @@ int main(int argc, char** argv) {
       no_mesh = true;
     else if (!std::strcmp(argv[i], "--no-passes"))
       passes = false;
+    else if (!std::strcmp(argv[i], "--steady-malloc"))
+      steady_malloc = true;
     else if (!std::strcmp(argv[i], "--save") && i + 1 < argc)
       save = argv[++i];
     else if (!std::strcmp(argv[i], "--mode") && i + 1 < argc) {
@@ -125,9 +131,16 @@ int main(int argc, char** argv) {
       std::fprintf(
           stderr,
           "usage: bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] "
-          "[--no-ecg] [--no-mesh] [--no-passes] [--save FOLDER]\n");
+          "[--no-ecg] [--no-mesh] [--no-passes] [--steady-malloc] [--save FOLDER]\n");
       return 2;
     }
+  }
+  if (steady_malloc) {
+    // Keep freed memory in the process: every frame allocates a 3 MB image (and llvmpipe its
+    // scene bins); with glibc's defaults the heap top is trimmed and grown again frame after
+    // frame, and the fresh pages' faults cost several ms per frame on this VM.
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 256 << 20);
   }
   const int W = 1024, H = 1024, P = 20;
   registration::CArmGeometry g;
@@ -178,6 +191,8 @@ int main(int argc, char** argv) {
       W, H, P, static_cast<double>(tris) / P, frames, no_mesh ? ", no mesh" : "",
       no_ecg ? ", no ECG strip" : "");
   std::printf("renderer: %s\n", OffscreenContext::renderer_string().c_str());
+  std::printf("malloc: %s\n", steady_malloc ? "steady (trim threshold 256 MB, mmap threshold 32 MB)"
+                                            : "glibc defaults");
   const char* lp = std::getenv("LP_NUM_THREADS");
   std::printf("LP_NUM_THREADS=%s; shared 2-core machine (other builds may be running)\n",
               lp ? lp : "(unset: one per core)");
