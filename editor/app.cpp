@@ -304,7 +304,9 @@ void App::frame() {
   int w = 0, h = 0;
   glfwGetFramebufferSize(window_, &w, &h);
   glViewport(0, 0, w, h);
-  glClearColor(0.1f, 0.1f, 0.11f, 1);
+  // The panels' background (see draw_layout): what ImGui's dark WindowBg (0.06, alpha 0.94)
+  // over the old clear colour gave, so the panels need not fill it again.
+  glClearColor(0.0624f, 0.0624f, 0.063f, 1);
   glClear(GL_COLOR_BUFFER_BIT);
   ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
   if (screenshot_) {
@@ -701,6 +703,20 @@ void App::draw_layout() {
   const float mid_w = std::max(100.0f, ds.x - palette_w_ - inspector_w_ - 2 * gap);
   const float canvas_h = std::max(100.0f, body_h - bottom_h_ - gap);
 
+  // Fill each pixel once: on Mesa llvmpipe (software, as under Xvfb) every full-window fill
+  // costs milliseconds a frame. The clear colour is the panels' background, so the panels draw
+  // none (borders stay); the canvas window's background is the canvas's own; the gutters
+  // between panels keep their lighter colour as thin rectangles.
+  {
+    ImDrawList* bg = ImGui::GetBackgroundDrawList();
+    const ImU32 gutter = IM_COL32(26, 26, 28, 255);
+    bg->AddRectFilled({palette_w_, top}, {palette_w_ + gap, top + body_h}, gutter);
+    bg->AddRectFilled({ds.x - inspector_w_ - gap, top}, {ds.x - inspector_w_, top + body_h},
+                      gutter);
+    bg->AddRectFilled({mid_x, top + canvas_h}, {mid_x + mid_w, top + canvas_h + gap}, gutter);
+  }
+  ImGui::PushStyleColor(ImGuiCol_WindowBg, IM_COL32(0, 0, 0, 0));
+
   ImGui::SetNextWindowPos({0, top});
   ImGui::SetNextWindowSize({palette_w_, body_h});
   ImGui::Begin("Palette", nullptr, kPanelFlags);
@@ -710,11 +726,13 @@ void App::draw_layout() {
   ImGui::SetNextWindowPos({mid_x, top});
   ImGui::SetNextWindowSize({mid_w, canvas_h});
   ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, {0, 0});
+  ImGui::PushStyleColor(ImGuiCol_WindowBg, kCanvasBackground);
   const std::string title = "Graph: " + doc_.title() + "###canvas";
   ImGui::Begin(title.c_str(), nullptr,
                kPanelFlags | ImGuiWindowFlags_NoScrollbar | ImGuiWindowFlags_NoScrollWithMouse);
   canvas_.draw(doc_, run_view_, !doc_.locked());
   ImGui::End();
+  ImGui::PopStyleColor();
   ImGui::PopStyleVar();
 
   ImGui::SetNextWindowPos({mid_x, top + canvas_h + gap});
@@ -750,6 +768,7 @@ void App::draw_layout() {
   inspector_w_ -= splitter("##split_right", {ds.x - inspector_w_ - gap, top}, {gap, body_h}, true);
   bottom_h_ -= splitter("##split_bottom", {mid_x, top + canvas_h}, {mid_w, gap}, false);
   draw_status_bar(ds.y - status_h, ds.x);
+  ImGui::PopStyleColor();
 }
 
 // [SECTION] modals ------------------------------------------------------------------------------

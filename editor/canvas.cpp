@@ -3,6 +3,14 @@
 // Screen = origin + (canvas + pan) * zoom. Every frame rebuilds a small layout table (node
 // rectangles and port positions in screen space) used for both drawing and hit testing, and
 // skips nodes and links whose bounding boxes miss the visible area.
+//
+// Drawing cost: under Xvfb the editor renders with Mesa llvmpipe (software), where a frame's
+// cost is the number of triangles, how many 64x64 tiles each one touches and the area shaded
+// (blending on everything). So the canvas fills its background once (the host window's
+// background, see kCanvasBackground), draws grid lines as 1-pixel rectangles, links with an
+// integer width (ImGui's textured anti-aliased lines: 2 triangles a segment instead of 6) and
+// with few segments when zoomed out, and rounded node rectangles as three rectangles and four
+// small corner fans (ImGui's own rounded fill is one fan of long slivers plus a fringe).
 #include "editor/canvas.hpp"
 
 #include <algorithm>
@@ -44,6 +52,40 @@ ImVec2 bezier(ImVec2 p0, ImVec2 p1, ImVec2 p2, ImVec2 p3, float t) {
 }
 float link_tangent(ImVec2 a, ImVec2 b, float zoom) {
   return std::max(40.0f * zoom, std::fabs(b.x - a.x) * 0.5f);
+}
+// A filled rectangle with rounded top and/or bottom corners, as three axis-aligned rectangles
+// and small corner fans: the shape of AddRectFilled with rounding, without its fan of long
+// slivers across the whole rectangle.
+void fill_round_rect(ImDrawList* dl, ImVec2 a, ImVec2 b, ImU32 col, float r, bool round_top,
+                     bool round_bottom) {
+  r = std::min({r, (b.x - a.x) * 0.5f, (b.y - a.y) * (round_top && round_bottom ? 0.5f : 1.0f)});
+  if (r < 0.5f || (!round_top && !round_bottom)) {
+    dl->AddRectFilled(a, b, col);
+    return;
+  }
+  const float yt = round_top ? a.y + r : a.y, yb = round_bottom ? b.y - r : b.y;
+  dl->AddRectFilled({a.x + r, a.y}, {b.x - r, b.y}, col);
+  dl->AddRectFilled({a.x, yt}, {a.x + r, yb}, col);
+  dl->AddRectFilled({b.x - r, yt}, {b.x, yb}, col);
+  auto corner = [&](ImVec2 c, int a_min_of_12, int a_max_of_12) {
+    dl->PathLineTo(c);
+    dl->PathArcToFast(c, r, a_min_of_12, a_max_of_12);
+    dl->PathFillConvex(col);
+  };
+  if (round_top) {
+    corner({a.x + r, a.y + r}, 6, 9);
+    corner({b.x - r, a.y + r}, 9, 12);
+  }
+  if (round_bottom) {
+    corner({b.x - r, b.y - r}, 0, 3);
+    corner({a.x + r, b.y - r}, 3, 6);
+  }
+}
+// Distance of q from the line through a and b (from a when a == b).
+float off_chord(ImVec2 q, ImVec2 a, ImVec2 b) {
+  const float cx = b.x - a.x, cy = b.y - a.y, cl = std::sqrt(cx * cx + cy * cy);
+  if (cl < 1e-3f) return std::sqrt(dist2(q, a));
+  return std::fabs((q.x - a.x) * cy - (q.y - a.y) * cx) / cl;
 }
 std::string key_of(const PortRef& p) {
   return p.node + "." + p.port;
@@ -330,23 +372,32 @@ void Canvas::draw_grid(ImDrawList* dl) {
   }
   const float ox = std::fmod((pan_.x * zoom_), step * every);
   const float oy = std::fmod((pan_.y * zoom_), step * every);
+  // 1-pixel rectangles on whole pixels: crisp, and 2 triangles a line with no fringe.
   int k = 0;
   for (float x = ox - step * every; x < size_.x; x += step, ++k)
-    if (x >= 0)
-      dl->AddLine({origin_.x + x, origin_.y}, {origin_.x + x, origin_.y + size_.y},
-                  (k % every) == 0 ? major : minor);
+    if (x >= 0) {
+      const float px = std::floor(origin_.x + x);
+      dl->AddRectFilled({px, origin_.y}, {px + 1, origin_.y + size_.y},
+                        (k % every) == 0 ? major : minor);
+    }
   k = 0;
   for (float y = oy - step * every; y < size_.y; y += step, ++k)
-    if (y >= 0)
-      dl->AddLine({origin_.x, origin_.y + y}, {origin_.x + size_.x, origin_.y + y},
-                  (k % every) == 0 ? major : minor);
+    if (y >= 0) {
+      const float py = std::floor(origin_.y + y);
+      dl->AddRectFilled({origin_.x, py}, {origin_.x + size_.x, py + 1},
+                        (k % every) == 0 ? major : minor);
+    }
 }
 
 void Canvas::draw_links(ImDrawList* dl, const Document& doc) {
   const ImVec2 vmin = origin_, vmax{origin_.x + size_.x, origin_.y + size_.y};
-  const float thick = std::max(1.0f, 2.5f * zoom_);
+  // A whole number of pixels, so ImGui draws the anti-aliased line from its baked texture (2
+  // triangles a segment; a fractional width takes 6).
+  const float thick = std::max(1.0f, std::round(2.5f * zoom_));
+  const float thick_sel = std::round(thick * 1.8f);
+  const bool far = zoom_ < 0.35f;
   // Fewer segments when zoomed out: nobody sees the difference and it halves the vertices.
-  const int segments = zoom_ < 0.35f ? 4 : (zoom_ < 0.5f ? 8 : (zoom_ < 1.0f ? 16 : 24));
+  const int segments = zoom_ < 0.5f ? 8 : (zoom_ < 1.0f ? 16 : 24);
   // Far out, anti-aliasing fringes are sub-pixel: skip them (a third of the vertices).
   const ImDrawListFlags saved_flags = dl->Flags;
   if (zoom_ < 0.35f) dl->Flags &= ~ImDrawListFlags_AntiAliasedLines;
@@ -369,7 +420,14 @@ void Canvas::draw_links(ImDrawList* dl, const Document& doc) {
         selected_link_ && selected_link_->first == link.from && selected_link_->second == link.to;
     ImU32 col = port_type_color(la.decl->outputs[static_cast<std::size_t>(oi)].type);
     if (sel) col = IM_COL32(255, 230, 120, 255);
-    dl->AddBezierCubic(p0, p1, p2, p3, col, sel ? thick * 1.8f : thick, segments);
+    int n = segments;
+    if (far) {
+      // Far out most links are nearly straight 1-pixel lines: 2 segments, up to 8 for a link
+      // whose S bends visibly (a long link back over several columns).
+      const float bend = std::max(off_chord(p1, p0, p3), off_chord(p2, p0, p3));
+      n = std::clamp(1 + static_cast<int>(bend / 12), 2, 8);
+    }
+    dl->AddBezierCubic(p0, p1, p2, p3, col, sel ? thick_sel : thick, n);
     ++drawn_links_;
   }
   dl->Flags = saved_flags;
@@ -403,10 +461,10 @@ void Canvas::draw_nodes(ImDrawList* dl, const Document& doc, const RunView& run)
       }
       continue;
     }
-    // Body, header.
-    dl->AddRectFilled(l.min, l.max, IM_COL32(38, 40, 46, 240), rounding);
+    // Header (top corners rounded) and the body below it: each pixel filled once.
     const ImVec2 hmax{l.max.x, l.min.y + NodeGeometry::kHeader * zoom_};
-    dl->AddRectFilled(l.min, hmax, cat, rounding, ImDrawFlags_RoundCornersTop);
+    fill_round_rect(dl, l.min, hmax, cat, rounding, true, false);
+    fill_round_rect(dl, {l.min.x, hmax.y}, l.max, IM_COL32(38, 40, 46, 240), rounding, false, true);
     dl->AddRect(l.min, l.max, sel ? IM_COL32(255, 220, 90, 255) : IM_COL32(20, 20, 24, 255),
                 rounding, 0, sel ? 2.5f : 1.0f);
     const auto rit = run.find(l.node->id);
@@ -800,7 +858,8 @@ void Canvas::draw(Document& doc, const RunView& run, bool interactive) {
 
   ImDrawList* dl = ImGui::GetWindowDrawList();
   dl->PushClipRect(origin_, {origin_.x + size_.x, origin_.y + size_.y}, true);
-  dl->AddRectFilled(origin_, {origin_.x + size_.x, origin_.y + size_.y}, IM_COL32(30, 30, 34, 255));
+  // The background is the host window's (kCanvasBackground): filling it again here would
+  // shade the whole canvas twice a frame.
   draw_grid(dl);
   build_layout(doc);
   if (forced_target_) {

@@ -30,6 +30,9 @@ namespace cathflow::editor {
 using RunView = std::unordered_map<std::string, NodeReport>;
 
 ImU32 category_color(const std::string& category);
+/// The canvas background. The window hosting Canvas::draw must have it as its WindowBg (the
+/// canvas does not fill it again: on a software renderer a second full fill costs frames).
+constexpr ImU32 kCanvasBackground = IM_COL32(30, 30, 34, 255);
 ImU32 port_type_color(const std::string& type);
 ImU32 state_color(NodeState s);
 
@@ -78,6 +81,7 @@ class Canvas {
   void set_status(std::string s) { status_ = std::move(s); }
 
   // Figures of the last frame (bench, tests).
+  void set_solid_texture(ImTextureID t) { solid_tex_ = t; }
   int drawn_nodes() const { return drawn_nodes_; }
   int drawn_links() const { return drawn_links_; }
   ImVec2 size() const { return size_; }
@@ -137,6 +141,7 @@ class Canvas {
   std::string status_;
   bool want_frame_all_ = false;
   int drawn_nodes_ = 0, drawn_links_ = 0;
+  ImTextureID solid_tex_ = nullptr;
 };
 
 }  // namespace cathflow::editor

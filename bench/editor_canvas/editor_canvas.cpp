@@ -11,12 +11,21 @@
 // into the UI build (our canvas and panels plus ImGui, on the CPU) and GL (drawing and swap:
 // under Xvfb that is Mesa llvmpipe, software rasterisation competing for the same CPU); the
 // last row, the same editor with an empty graph, is the renderer's floor on this machine.
+// "CPU" is this process's CPU time per frame over all its threads (the UI thread and
+// llvmpipe's rasteriser threads): other engineers' compiles stretch wall time much more than
+// it, so compare CPU figures between runs on a busy machine and frame rates on a quiet one.
+// The load average is printed at the start and end; the last line is each case above the floor
+// measured in the same run. --screenshots DIR saves one PNG per case to check the look.
 //
 //   xvfb-run -a -s "-screen 0 1920x1080x24" build/bin/bench_editor_canvas [--frames N]
+//       [--screenshots DIR]
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
+#include <fstream>
 #include <random>
 #include <string>
 #include <thread>
@@ -86,12 +95,23 @@ Stats stats(std::vector<double> v) {
   return s;
 }
 
+// CPU time of this process (all threads: the UI thread and llvmpipe's rasteriser threads) in
+// ms. Under load from other processes wall time stretches, this much less.
+double process_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   int frames = 300;
-  for (int i = 1; i + 1 < argc; ++i)
+  std::filesystem::path shots;  // --screenshots DIR: one PNG per case, to check the look
+  for (int i = 1; i + 1 < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames")) frames = std::max(10, std::atoi(argv[i + 1]));
+    if (!std::strcmp(argv[i], "--screenshots")) shots = argv[i + 1];
+  }
   const Graph g = generate(11);
   const auto file = std::filesystem::temp_directory_path() / "cathflow_bench_editor_canvas.json";
   save_graph(g, file);
@@ -116,10 +136,23 @@ int main(int argc, char** argv) {
       "renderer: %s (Mesa llvmpipe under Xvfb is software rasterisation on the CPU);\n"
       "machine: 2 cores shared with other engineers compiling, so figures are pessimistic\n",
       "OpenGL 3 via GLFW");
+  auto load_average = [] {
+    std::ifstream in("/proc/loadavg");
+    std::string a, b, c;
+    in >> a >> b >> c;
+    return a + " " + b + " " + c;
+  };
+  std::printf("load average at start: %s\n", load_average().c_str());
   for (int i = 0; i < 20; ++i) app.frame();  // fonts, layout, first uploads
 
+  struct Row {
+    std::string name;
+    double mean_ms, cpu_ms;
+  };
+  std::vector<Row> rows;
   auto run_case = [&](const char* name, auto&& before_frame) {
     std::vector<double> ms, ui, render;
+    const double cpu0 = process_cpu_ms();
     int nodes = 0, links = 0, vertices = 0;
     for (int i = 0; i < frames; ++i) {
       before_frame(i);
@@ -133,13 +166,23 @@ int main(int argc, char** argv) {
       nodes = std::max(nodes, app.canvas().drawn_nodes());
       links = std::max(links, app.canvas().drawn_links());
     }
+    const double cpu = (process_cpu_ms() - cpu0) / frames;
+    if (!shots.empty()) {
+      std::string f = name;
+      for (char& c : f)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      app.request_screenshot(shots / (f + ".png"));
+      app.frame();
+    }
     const Stats s = stats(ms), u = stats(ui), r = stats(render);
+    rows.push_back({name, s.mean, cpu});
     std::printf(
         "%-26s frame mean %6.2f ms p95 %6.2f -> %6.1f frames/s (%.2fx the 60/s goal) | UI build "
-        "mean %5.2f ms p95 %5.2f -> %6.0f/s (%.1fx) | GL %6.2f ms | %d nodes, %d links, %d "
+        "mean %5.2f ms p95 %5.2f -> %6.0f/s (%.1fx) | GL %6.2f ms | CPU %6.2f ms | %d nodes, %d "
+        "links, %d "
         "vertices\n",
         name, s.mean, s.p95, 1000.0 / s.mean, 1000.0 / s.mean / 60.0, u.mean, u.p95,
-        1000.0 / u.mean, 1000.0 / u.mean / 60.0, r.mean, nodes, links, vertices);
+        1000.0 / u.mean, 1000.0 / u.mean / 60.0, r.mean, cpu, nodes, links, vertices);
   };
   app.canvas().frame_all(app.doc());
   app.frame();
@@ -166,6 +209,11 @@ int main(int argc, char** argv) {
   // The same window with an empty graph: what this renderer costs before any node is drawn.
   app.action_new();
   run_case("empty graph (floor)", [](int) {});
+  std::printf("load average at end: %s\nabove the floor (same run):", load_average().c_str());
+  for (std::size_t i = 0; i + 1 < rows.size(); ++i)
+    std::printf("%s %s %+.2f ms (CPU %+.2f ms)", i ? ";" : "", rows[i].name.c_str(),
+                rows[i].mean_ms - rows.back().mean_ms, rows[i].cpu_ms - rows.back().cpu_ms);
+  std::printf("\n");
   app.shutdown_window();
   std::filesystem::remove(file);
   return 0;
