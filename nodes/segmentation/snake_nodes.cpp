@@ -103,7 +103,8 @@ class SnakePropagation final : public Node {
                    "(its raw contrast over the highest of its label within two slices, at most "
                    "1), and the outermost contours of each structure carry the volume it still "
                    "has in the first slab beyond (the snake converged there, ended or a probe: "
-                   "fill x min(its area, the end contour's) x slice spacing), for "
+                   "its fill, at most the end slab's, x min(its area, the end contour's) x "
+                   "slice spacing: a structure tapers towards its ends), for "
                    "meshing.SerialSectionSurface's end caps.")
                    .collect_input("volumes", "Volume",
                                   "the phase volumes of the cine series (a complete set)")

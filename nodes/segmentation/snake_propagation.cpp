@@ -492,9 +492,10 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
   //   slabs of that label within two slices of it (its fully filled neighbours), at most 1;
   //   beyond each end (the first slab past the outermost accepted slice), the snake converged
   //   there (the ended cell, or a probe snake started like any neighbour) gives the fill of that
-  //   slab the same way against the end's reference, and its area, at most the end contour's
-  //   (a structure narrows towards its ends), times the fill and the slice spacing is the volume
-  //   the stack does not hold. A flagged snake there, or one with no positive contrast, counts 0.
+  //   slab the same way against the end's reference, at most the end slab's own fill, and its
+  //   area, at most the end contour's (a structure tapers towards its ends), times the fill and
+  //   the slice spacing is the volume the stack does not hold. A flagged snake there, or one with
+  //   no positive contrast, counts 0.
   if (pp.partial_volume) {
     const double spacing = norm(g.index_to_patient.transform_vector({0, 0, 1}));
     struct Probe {
@@ -552,7 +553,10 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
         const double c_ref = ref[q.p][q.s * nl + q.l];
         const double rc = raw_contrast(r);
         if (!(c_ref > 0) || !(rc > 0)) return;
-        const double f = std::min(1.0, rc / c_ref);
+        // A structure tapers towards its end: the slab beyond is filled no more than the end
+        // slab (this also keeps a bright neighbour structure there, e.g. an atrium above the
+        // base, from counting as this one).
+        const double f = std::min({1.0, rc / c_ref, end.fill >= 0 ? end.fill : 1.0});
         const double a = std::min(std::abs(r.area_px), std::abs(end.result.area_px)) * px_area;
         vol[i] = f * a * spacing;
       } catch (const std::exception& e) {

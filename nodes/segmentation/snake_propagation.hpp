@@ -32,7 +32,9 @@
 //      among the accepted contours of that label within two slices (at most 1); past each end
 //      (the first slab beyond the outermost accepted slice) the snake converged there (the
 //      ended cell, or a probe started like a neighbour) gives that slab's fill against the same
-//      reference, and fill x min(its area, the end contour's area) x slice spacing is the
+//      reference (at most the end slab's fill: a structure tapers towards its end, and a bright
+//      neighbour structure beyond must not count), and fill x min(its area, the end contour's
+//      area) x slice spacing is the
 //      structure's volume there that the stack holds no contour for
 //      (Contour::partial_volume_below/above_mm3). meshing.SerialSectionSurface places its end
 //      caps from these (param end_caps).
