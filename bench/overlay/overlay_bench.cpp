@@ -198,10 +198,12 @@ int main(int argc, char** argv) {
               lp ? lp : "(unset: one per core)");
   OverlayRenderer r;
   const auto t_up0 = Clock::now();
+  const double c_up0 = cpu_ms();
   r.set_series(series);
   glFinish();
   const double upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_up0).count();
-  std::printf("series upload (once): %.1f ms for %d meshes\n", upload_ms, P);
+  std::printf("series upload (once): %.1f ms (CPU %.1f ms) for %d meshes\n", upload_ms,
+              cpu_ms() - c_up0, P);
 
   // Floor: the same frames uploaded and drawn as one textured quad, read back.
   Program quad(kFullscreenVertexShader, kQuadFs, "bench quad");

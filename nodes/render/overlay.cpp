@@ -202,63 +202,87 @@ struct Topology {
   bool closed_consistent = false;
 };
 
-Topology topology(const std::vector<std::array<std::uint32_t, 3>>& tris) {
-  // Each directed edge as (undirected key << 1 | direction): sorted, the two half-edges of a
-  // manifold edge are neighbours, one of each direction when the two triangles agree.
+}  // namespace
+
+// Working memory of one upload, reused from phase to phase: fresh pages cost a fault each, which
+// on a VM made up most of an upload's time.
+struct MeshBuffers::Scratch {
+  std::vector<Vec3> normals;
+  std::vector<float> data;
+  std::vector<std::uint32_t> start, cursor;
   std::vector<std::uint64_t> half;
-  half.reserve(tris.size() * 3);
+  std::vector<std::vector<std::uint32_t>> by_count;  // [sharing count] -> edge index pairs
+  Topology top;
+};
+
+namespace {
+
+// Fills sc.top.
+void topology(const std::vector<std::array<std::uint32_t, 3>>& tris, std::size_t nv,
+              MeshBuffers::Scratch& sc) {
+  // Half-edges bucketed by their lower vertex (a counting sort: linear, uploads stay cheap),
+  // each stored as (higher vertex << 1 | direction); within a bucket (a handful of entries)
+  // sorted, the half-edges of one edge are neighbours, one of each direction when the two
+  // triangles agree. Indices are < nv (checked by the caller).
+  auto& start = sc.start;
+  start.assign(nv + 1, 0);
   bool degenerate = false;
-  bool fits = true;
   for (const auto& t : tris)
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t a = t[k], b = t[(k + 1) % 3];
-      if (a == b) {
+      if (a == b)
         degenerate = true;
-        continue;
-      }
-      const std::uint64_t lo = std::min(a, b), hi = std::max(a, b);
-      if (hi >= (1u << 31)) fits = false;  // key needs 31 + 31 + 1 bits
-      half.push_back((((lo << 31) | hi) << 1) | (a < b ? 1u : 0u));
+      else
+        ++start[std::min(a, b) + 1];
     }
-  Topology top;
-  if (!fits) {
-    // More than 2^31 vertices: not worth a wider key; no edge list, no culling.
-    return top;
-  }
-  std::sort(half.begin(), half.end());
-  std::vector<std::pair<int, std::uint64_t>> edges;  // (sharing count, undirected key)
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  auto& half = sc.half;
+  half.resize(start[nv]);
+  auto& cursor = sc.cursor;
+  cursor.assign(start.begin(), start.end() - 1);
+  for (const auto& t : tris)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[k], b = t[(k + 1) % 3];
+      if (a == b) continue;
+      half[cursor[std::min(a, b)]++] =
+          (static_cast<std::uint64_t>(std::max(a, b)) << 1) | (a < b ? 1u : 0u);
+    }
+  Topology& top = sc.top;
+  top.edge_indices.clear();
+  top.groups.clear();
   bool consistent = !degenerate;
-  for (std::size_t i = 0; i < half.size();) {
-    const std::uint64_t key = half[i] >> 1;
-    std::size_t j = i;
-    int forward = 0;
-    while (j < half.size() && (half[j] >> 1) == key) forward += static_cast<int>(half[j++] & 1u);
-    const int n = static_cast<int>(j - i);
-    if (n != 2 || forward != 1) consistent = false;
-    edges.emplace_back(n, key);
-    i = j;
+  auto& by_count = sc.by_count;
+  for (auto& e : by_count) e.clear();
+  for (std::size_t lo = 0; lo < nv; ++lo) {
+    const auto b0 = half.begin() + start[lo], b1 = half.begin() + start[lo + 1];
+    std::sort(b0, b1);
+    for (auto it = b0; it != b1;) {
+      const std::uint64_t hi = *it >> 1;
+      int n = 0, forward = 0;
+      for (; it != b1 && (*it >> 1) == hi; ++it, ++n) forward += static_cast<int>(*it & 1u);
+      if (n != 2 || forward != 1) consistent = false;
+      if (by_count.size() <= static_cast<std::size_t>(n)) by_count.resize(n + 1);
+      auto& e = by_count[n];
+      e.push_back(static_cast<std::uint32_t>(lo));
+      e.push_back(static_cast<std::uint32_t>(hi));
+    }
   }
-  std::stable_sort(edges.begin(), edges.end(),
-                   [](const auto& x, const auto& y) { return x.first < y.first; });
-  top.edge_indices.reserve(edges.size() * 2);
-  for (const auto& [n, key] : edges) {
-    if (top.groups.empty() || top.groups.back().shared_by != n)
-      top.groups.push_back({n, static_cast<GLsizei>(top.edge_indices.size()), 0});
-    top.edge_indices.push_back(static_cast<std::uint32_t>(key >> 31));
-    top.edge_indices.push_back(static_cast<std::uint32_t>(key & ((1u << 31) - 1)));
-    top.groups.back().count += 2;
+  for (std::size_t n = 0; n < by_count.size(); ++n) {
+    const auto& e = by_count[n];
+    if (e.empty()) continue;
+    top.groups.push_back({static_cast<int>(n), static_cast<GLsizei>(top.edge_indices.size()),
+                          static_cast<GLsizei>(e.size())});
+    top.edge_indices.insert(top.edge_indices.end(), e.begin(), e.end());
   }
   top.closed_consistent = consistent && !tris.empty();
-  return top;
 }
 
 }  // namespace
 
-void MeshBuffers::add(const Mesh& m, std::size_t phase) {
+void MeshBuffers::add(const Mesh& m, std::size_t phase, Scratch& sc) {
   const std::size_t nv = m.vertices.size();
-  std::vector<Vec3> normals(nv);
-  std::vector<std::uint32_t> idx;
-  idx.reserve(m.triangles.size() * 3);
+  auto& normals = sc.normals;
+  normals.assign(nv, Vec3{0, 0, 0});
   double volume6 = 0;  // 6 x the signed volume
   for (std::size_t t = 0; t < m.triangles.size(); ++t) {
     const auto& tri = m.triangles[t];
@@ -271,10 +295,11 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
         cross(m.vertices[tri[1]] - m.vertices[tri[0]], m.vertices[tri[2]] - m.vertices[tri[0]]);
     for (auto k : tri) normals[k] += n;
     volume6 += dot(m.vertices[tri[0]], cross(m.vertices[tri[1]], m.vertices[tri[2]]));
-    idx.insert(idx.end(), tri.begin(), tri.end());
   }
-  const Topology top = topology(m.triangles);
-  std::vector<float> data;
+  topology(m.triangles, nv, sc);
+  const Topology& top = sc.top;
+  auto& data = sc.data;
+  data.clear();
   data.reserve(nv * 6);
   for (std::size_t v = 0; v < nv; ++v) {
     const Vec3& p = m.vertices[v];
@@ -305,8 +330,10 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
   glBindVertexArray(g.vao);
   attributes();
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
-  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint32_t)),
-               idx.data(), GL_STATIC_DRAW);
+  static_assert(sizeof(m.triangles[0]) == 3 * sizeof(std::uint32_t), "triangles are packed");
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER,
+               static_cast<GLsizeiptr>(m.triangles.size() * 3 * sizeof(std::uint32_t)),
+               m.triangles.data(), GL_STATIC_DRAW);
   // The same vertices, indexed by the distinct edges.
   glGenVertexArrays(1, &g.edge_vao);
   glGenBuffers(1, &g.edge_ibo);
@@ -317,7 +344,7 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
                static_cast<GLsizeiptr>(top.edge_indices.size() * sizeof(std::uint32_t)),
                top.edge_indices.data(), GL_STATIC_DRAW);
   glBindVertexArray(0);
-  g.count = static_cast<GLsizei>(idx.size());
+  g.count = static_cast<GLsizei>(m.triangles.size() * 3);
   g.edge_groups = top.groups;
   // A closed mesh of (numerically) zero volume has no meaningful outside.
   const Vec3 ext = hi_ - lo_;
@@ -329,10 +356,11 @@ void MeshBuffers::add(const Mesh& m, std::size_t phase) {
 
 void MeshBuffers::upload(const MeshSeries& s) {
   clear();
+  Scratch sc;
   for (std::size_t i = 0; i < s.phases.size(); ++i) {
     if (!s.phases[i])
       throw std::runtime_error("mesh series: phase " + std::to_string(i) + " has no mesh");
-    add(*s.phases[i], i);
+    add(*s.phases[i], i, sc);
   }
   ++uploads_;
   check_gl("mesh upload");
@@ -340,7 +368,8 @@ void MeshBuffers::upload(const MeshSeries& s) {
 
 void MeshBuffers::upload(const Mesh& m) {
   clear();
-  add(m, 0);
+  Scratch sc;
+  add(m, 0, sc);
   ++uploads_;
   check_gl("mesh upload");
 }

@@ -80,6 +80,8 @@ class MeshBuffers {
   Vec3 hi() const { return hi_; }
   std::uint64_t uploads() const { return uploads_; }
 
+  struct Scratch;  // working memory of an upload (overlay.cpp)
+
  private:
   struct Gpu {
     GLuint vao = 0, vbo = 0, ibo = 0;
@@ -89,7 +91,7 @@ class MeshBuffers {
     int orientation = 0;
   };
   void clear();
-  void add(const Mesh& m, std::size_t phase);
+  void add(const Mesh& m, std::size_t phase, Scratch& scratch);
   std::vector<Gpu> meshes_;
   Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
   bool any_ = false;
