@@ -422,10 +422,11 @@ void Canvas::draw_links(ImDrawList* dl, const Document& doc) {
     if (sel) col = IM_COL32(255, 230, 120, 255);
     int n = segments;
     if (far) {
-      // Far out most links are nearly straight 1-pixel lines: 2 segments, up to 8 for a link
-      // whose S bends visibly (a long link back over several columns).
+      // Far out most links are nearly straight 1-pixel lines. The curve is symmetric about its
+      // midpoint (which lies on the chord), so 2 segments draw the chord: draw it as 1, and up
+      // to 8 for a link whose S bends visibly (a long link back over several columns).
       const float bend = std::max(off_chord(p1, p0, p3), off_chord(p2, p0, p3));
-      n = std::clamp(1 + static_cast<int>(bend / 12), 2, 8);
+      n = bend < 24 ? 1 : std::min(8, 1 + static_cast<int>(bend / 12));
     }
     dl->AddBezierCubic(p0, p1, p2, p3, col, sel ? thick_sel : thick, n);
     ++drawn_links_;
@@ -450,8 +451,8 @@ void Canvas::draw_nodes(ImDrawList* dl, const Document& doc, const RunView& run)
     const ImU32 cat = l.decl ? category_color(category) : IM_COL32(150, 40, 40, 255);
     if (far && !dragging_link) {
       const ImVec2 hmax{l.max.x, l.min.y + NodeGeometry::kHeader * zoom_};
-      dl->AddRectFilled(l.min, l.max, IM_COL32(38, 40, 46, 240));
-      dl->AddRectFilled(l.min, hmax, cat);
+      dl->AddRectFilled(l.min, hmax, cat);  // opaque: the body starts below it
+      dl->AddRectFilled({l.min.x, hmax.y}, l.max, IM_COL32(38, 40, 46, 240));
       if (sel) dl->AddRect(l.min, l.max, IM_COL32(255, 220, 90, 255), 0, 0, 2.0f);
       const auto rit = run.find(l.node->id);
       if (rit != run.end() && rit->second.state != NodeState::Idle) {
