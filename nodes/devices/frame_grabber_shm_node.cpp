@@ -87,15 +87,20 @@ class FrameGrabberShm final : public Node {
     if (!reader_) {
       const auto deadline =
           clock::now() + std::chrono::milliseconds(static_cast<long>(open_timeout_s_ * 1000));
+      std::optional<clock::time_point> bad_since;
       for (;;) {
         try {
           reader_ = std::make_unique<FrameRingReader>(segment_);
           break;
         } catch (const std::exception& e) {
-          // A missing segment may still appear; a bad header will not get better.
-          if (std::string(e.what()).find("bad frame ring header") != std::string::npos ||
-              clock::now() >= deadline)
-            throw;
+          // A missing segment may still appear. A bad header is final, unless the producer is
+          // still writing it (the segment exists before its header does; the magic comes last):
+          // it gets half a second.
+          if (std::string(e.what()).find("bad frame ring header") != std::string::npos) {
+            if (!bad_since) bad_since = clock::now();
+            if (clock::now() - *bad_since > std::chrono::milliseconds(500)) throw;
+          }
+          if (clock::now() >= deadline) throw;
         }
         if (ctx.stop_requested() || interrupted_) return false;
         std::this_thread::sleep_for(std::chrono::milliseconds(5));

@@ -158,8 +158,8 @@ TEST_CASE(
   ::kill(producer, SIGTERM);
   ::waitpid(producer, nullptr, 0);
 
-  REQUIRE(first_frames);
   INFO(result.message);
+  REQUIRE(first_frames);
   CHECK((result.status == RunStatus::Stopped || result.status == RunStatus::Ok));
   REQUIRE(shown);
   const auto [t_shown, message] = *gone_shown();
