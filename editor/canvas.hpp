@@ -81,7 +81,6 @@ class Canvas {
   void set_status(std::string s) { status_ = std::move(s); }
 
   // Figures of the last frame (bench, tests).
-  void set_solid_texture(ImTextureID t) { solid_tex_ = t; }
   int drawn_nodes() const { return drawn_nodes_; }
   int drawn_links() const { return drawn_links_; }
   ImVec2 size() const { return size_; }
@@ -141,7 +140,6 @@ class Canvas {
   std::string status_;
   bool want_frame_all_ = false;
   int drawn_nodes_ = 0, drawn_links_ = 0;
-  ImTextureID solid_tex_ = nullptr;
 };
 
 }  // namespace cathflow::editor
