@@ -282,8 +282,11 @@ struct NodeRt {
       r = std::max(r, slots[i].max_ns.load(std::memory_order_relaxed));
     return r;
   }
+  // Running while it works; a node that warned stays Warning for the rest of the run, as its
+  // message does (warn() below), so the editor's badge and the CLI show a stalled device.
   void set_running() {
-    if (state.load(std::memory_order_relaxed) != static_cast<int>(NodeState::Running))
+    const int s = state.load(std::memory_order_relaxed);
+    if (s != static_cast<int>(NodeState::Running) && s != static_cast<int>(NodeState::Warning))
       state.store(static_cast<int>(NodeState::Running), std::memory_order_relaxed);
   }
   std::atomic<int> state{static_cast<int>(NodeState::Idle)};
@@ -478,6 +481,7 @@ class ContextImpl final : public Context {
     std::lock_guard lock(n_.msg_mutex);
     n_.message = std::move(message);
     n_.warned = true;
+    n_.state.store(static_cast<int>(NodeState::Warning), std::memory_order_relaxed);
   }
   void info(std::string message) override {
     std::lock_guard lock(n_.msg_mutex);
