@@ -222,14 +222,44 @@ struct RunArgs {
   bool realtime = false;
 };
 
+// Live runs: the executor reports every 200 ms. A node whose warning or error message is new
+// (a device stalled, tracking lost, an error skipped) is printed at once, on its own line, so a
+// device loss reaches the console within a fraction of a second; the status line below follows
+// once a second.
+void print_live_alerts(const std::vector<NodeReport>& rs) {
+  struct Shown {
+    NodeState state = NodeState::Idle;
+    std::string message;
+    std::chrono::steady_clock::time_point at{};
+  };
+  static std::map<std::string, Shown> shown;  // per node: the alert last printed
+  const auto now = std::chrono::steady_clock::now();
+  for (const auto& r : rs) {
+    if (r.state != NodeState::Warning && r.state != NodeState::Error) continue;
+    Shown& last = shown[r.id];
+    // At once when a node turns to warning or error; a changed message (a stall growing longer)
+    // at most once a second per node.
+    const bool new_state = last.state != r.state;
+    if (!new_state && (last.message == r.message || now - last.at < std::chrono::seconds(1)))
+      continue;
+    last = {r.state, r.message, now};
+    std::fprintf(stderr, "[live] %s %s: %s\n", r.id.c_str(),
+                 r.state == NodeState::Error ? "ERROR" : "WARNING", r.message.c_str());
+  }
+}
+
 // One status line per second in live runs: per node its output rate, latency p99 from the
 // source timestamp, and any queue depth, drops or stale input.
 void print_live_status(const std::vector<NodeReport>& rs) {
+  print_live_alerts(rs);
   // One line: the nodes that worked in the last interval (rate, latency p99), at most 10, then
   // every input with a queue, drops or a stale value, and how many nodes were idle.
   static std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>>
       last;
+  static std::chrono::steady_clock::time_point last_line{};
   const auto now = std::chrono::steady_clock::now();
+  if (now - last_line < std::chrono::milliseconds(950)) return;
+  last_line = now;
   std::string line = "[live]", issues;
   std::size_t shown = 0, idle = 0;
   for (const auto& r : rs) {
@@ -251,6 +281,7 @@ void print_live_status(const std::vector<NodeReport>& rs) {
       ++idle;
     }
     if (r.state == NodeState::Error) issues += " " + r.id + " ERROR;";
+    if (r.state == NodeState::Warning) issues += " " + r.id + " WARNING;";
     for (const auto& in : r.inputs)
       if (in.depth > 0 || in.drops > 0 || in.stale) {
         std::snprintf(buf, sizeof buf, " [%s.%s depth %zu drops %llu%s]", r.id.c_str(),
@@ -355,7 +386,7 @@ int run(const RunArgs& a) {
   }
   const bool tty = isatty(STDERR_FILENO);
   if (opts.live) {
-    opts.progress_interval = std::chrono::milliseconds(1000);
+    opts.progress_interval = std::chrono::milliseconds(200);
     opts.on_progress = print_live_status;
   } else if (tty) {
     opts.on_progress = [](const std::vector<NodeReport>& rs) {
