@@ -22,6 +22,7 @@
 
 #include "core/graph/node.hpp"
 #include "core/types/geometry.hpp"
+#include "nodes/devices/format.hpp"
 #include "nodes/devices/igtl_client.hpp"
 
 namespace cathflow::devices {
@@ -252,7 +253,7 @@ class TrackingStream final : public Node {
                                                std::chrono::duration<double>(reconnect_s_));
             if (!warned_unreachable_) {
               ctx.warn("OpenIGTLink server " + igtl_->where() + " unreachable (" + err +
-                       "); retrying every " + std::to_string(reconnect_s_) + " s");
+                       "); retrying every " + seconds_text(reconnect_s_) + " s");
               warned_unreachable_ = true;
             }
             if (go_stale(ctx)) return true;
@@ -269,7 +270,7 @@ class TrackingStream final : public Node {
       const auto st = igtl_->next(20, t, err);
       if (st == IgtlClient::Status::Closed) {
         ctx.warn("OpenIGTLink: " + err + "; poses stale, reconnecting every " +
-                 std::to_string(reconnect_s_) + " s");
+                 seconds_text(reconnect_s_) + " s");
         next_attempt_ = clock::now();
         if (go_stale(ctx)) return true;
         continue;
@@ -278,7 +279,7 @@ class TrackingStream final : public Node {
         if (clock::now() - last_rx_ > std::chrono::duration<double>(timeout_s_)) {
           if (!stale_) {
             ctx.warn("OpenIGTLink server " + igtl_->where() + ": no TRANSFORM for " +
-                     std::to_string(timeout_s_) + " s; poses stale");
+                     seconds_text(timeout_s_) + " s; poses stale");
           }
           if (go_stale(ctx)) return true;
         }
