@@ -2,9 +2,11 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "core/sys/heap.hpp"
 #include "editor/app.hpp"
 
 int main(int argc, char** argv) {
+  cathflow::sys::keep_freed_memory_for_reuse();
   CLI::App cli{"cathflow-editor: build, run, inspect and save cathflow pipelines"};
   cathflow::editor::AppOptions o;
   std::string graph, script, procedure, state_dir, size = "1600x1000";

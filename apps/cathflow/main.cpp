@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "cathflow/cli.hpp"
+#include "core/sys/heap.hpp"
 
 namespace cathflow::cli {
 
@@ -21,6 +22,7 @@ void register_command(Setup setup) {
 }  // namespace cathflow::cli
 
 int main(int argc, char** argv) {
+  cathflow::sys::keep_freed_memory_for_reuse();
   CLI::App app{
       "cathflow: cine cardiac MRI -> one surface mesh per heartbeat phase -> ECG-synchronised "
       "overlay on live X-ray fluoroscopy, as typed node graphs.\n"

@@ -9,10 +9,9 @@
 // annotations, read-back; glFinish() after each pass) of each mode.
 //   bench_overlay [--frames N] [--mode surface|wireframe|outline|surface_outline] [--no-ecg]
 //                 [--no-mesh] [--no-passes] [--steady-malloc] [--save FOLDER]
-// --save writes one composed frame per mode (PPM) into FOLDER; --steady-malloc stops glibc from
-// trimming the heap between frames (see below).
-#include <malloc.h>
-
+// --save writes one composed frame per mode (PPM) into FOLDER; --steady-malloc keeps freed memory
+// for reuse as the cathflow CLI and the editor do (core/sys/heap.hpp); without it, glibc's
+// defaults (the renderer alone, as a library user might embed it).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -25,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "core/sys/heap.hpp"
 #include "nodes/registration/carm.hpp"
 #include "nodes/render/gl.hpp"
 #include "nodes/render/overlay.hpp"
@@ -136,11 +136,8 @@ int main(int argc, char** argv) {
     }
   }
   if (steady_malloc) {
-    // Keep freed memory in the process: every frame allocates a 3 MB image (and llvmpipe its
-    // scene bins); with glibc's defaults the heap top is trimmed and grown again frame after
-    // frame, and the fresh pages' faults cost several ms per frame on this VM.
-    mallopt(M_MMAP_THRESHOLD, 32 << 20);
-    mallopt(M_TRIM_THRESHOLD, 256 << 20);
+    // As the cathflow CLI and the editor run (core/sys/heap.hpp).
+    sys::keep_freed_memory_for_reuse();
   }
   const int W = 1024, H = 1024, P = 20;
   registration::CArmGeometry g;
