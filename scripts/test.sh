@@ -1,19 +1,29 @@
 #!/usr/bin/env bash
 # Installs the packages, builds everything and runs every test (the README's test command), then
-# the reliability stages (CI runs all of them through .ci/run):
-#   1. Release build in build/, the whole test suite;
-#   2. the libFuzzer targets of tests/fuzz, 60 s each, two at a time (scripts/fuzz.sh);
-#   3. (opt-in: CATHFLOW_CI_STAGES="release asan fuzz") ASan + UBSan build in build-asan/ (no
-#      benches, examples or editor), the whole test suite except the OpenGL/Xvfb tests (Mesa's
-#      uninstrumented drivers) — not in the default stages: with it the CI run exceeds 30 minutes
-#      on 2 cores;
-#   4. (opt-in, "tsan") ThreadSanitizer build in build-tsan-ci/ (core + devices +
-#      io) running the executor, live-run, frame-ring and record/replay tests with scripts/tsan.supp:
-#      Debian's libtbb is not instrumented, so TSan still reports TBB's task hand-offs (see there).
+# the reliability stages. CI (.ci/run, a fresh clone on 2 cores, no ccache) runs the default ones.
+# Stages (CATHFLOW_CI_STAGES, default "release fuzz"; the sanitizer stages are opt-in because each
+# adds 8-13 minutes on 2 cores and CI must stay well under 30 — figures in docs/developer-guide.md):
+#   release    Release build in build/, the whole test suite.
+#   fuzz       the libFuzzer targets of tests/fuzz, 60 s each, two at a time (scripts/fuzz.sh).
+#   asan       (opt-in) ASan + UBSan (gcc, -O1 -g1; no benches, examples or editor) in build-asan/
+#              with the node folders io, devices and registration: the core, io, devices and
+#              registration tests (every other test links every node folder: asan-full).
+#              Suppressions: scripts/lsan.supp (third-party leaks; none needed so far),
+#              scripts/ubsan.supp (one entry: TBB's header). Left out here: the three tests that
+#              SIGINT a CLI run after a fixed 0.7-1 s (an ASan binary can take longer than that to
+#              start) and the drop_oldest RSS bound (ASan's quarantine keeps freed memory).
+#   asan-full  (opt-in) the same over the WHOLE suite in build-asan-full/: every node folder,
+#              every test, the OpenGL ones under Xvfb (Mesa uninstrumented; add its leaks, if any,
+#              to lsan.supp with a reason).
+#   tsan       (opt-in) ThreadSanitizer (gcc, RelWithDebInfo) in build-tsan-ci/ (core + io +
+#              devices): the executor (batch and live), live-run, stop, on_error, frame-ring and
+#              record/replay tests. libtbb is not instrumented: the executor annotates its
+#              hand-offs to TBB (core/graph/executor.cpp, TSan builds only) and scripts/tsan.supp
+#              holds only TBB-internal entries, each justified (see there for what still reports).
 # Every stage runs even when an earlier one failed; the exit status is non-zero when the build,
 # the format check or any test of any stage failed. Each stage's time is printed at the end.
-# Env: CATHFLOW_TEST_JOBS (ctest jobs, 2), CATHFLOW_CI_STAGES (default "release fuzz"; add
-#      "asan" and "tsan"), CATHFLOW_FUZZ_SECONDS (60).
+# Env: CATHFLOW_TEST_JOBS (ctest jobs, 2), CATHFLOW_CI_STAGES, CATHFLOW_FUZZ_SECONDS (60),
+#      CATHFLOW_JOBS (build jobs, nproc).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -46,26 +56,54 @@ if has release; then
   stage_done "release build+tests" "$t"
 fi
 
+# Sanitizer runtime options. ASan: leaks on, stop at the first report; UBSan: stop at the first
+# report (the build also has -fno-sanitize-recover), with suppressions only for third-party code.
+asan_env=(
+  "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
+  "LSAN_OPTIONS=suppressions=$root/scripts/lsan.supp:print_suppressions=0"
+  "UBSAN_OPTIONS=suppressions=$root/scripts/ubsan.supp:print_stacktrace=1:halt_on_error=1:print_suppressions=0"
+  # OpenCV's gphoto2 backend, probed when a camera index is opened, leaks in libgphoto2's USB port
+  # driver (libusb_get_device_list), a dlclose()d module LSan cannot name: see lsan.supp.
+  "OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0"
+)
+sanitizer_flags=(-DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -g1 -DNDEBUG"
+  "-DCMAKE_C_FLAGS_RELEASE=-O1 -g1 -DNDEBUG" -DCATHFLOW_BUILD_BENCH=OFF
+  -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF)
+
+# Timing-bound tests that say nothing under ASan (see the header); they run in the release stage.
+asan_excluded='SIGINT|drop_oldest keeps memory bounded'
 if has asan; then
   t=$(date +%s)
-  run "asan configure" cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Release \
-    -DCATHFLOW_SANITIZE=address -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF \
-    -DCATHFLOW_BUILD_EDITOR=OFF
-  run "asan build" cmake --build build-asan -j "${CATHFLOW_JOBS:-$(nproc)}"
-  stage_done "asan build" "$t"
+  run "asan configure" cmake -S . -B build-asan -G Ninja "${sanitizer_flags[@]}" \
+    -DCATHFLOW_SANITIZE=address "-DCATHFLOW_NODE_FOLDERS=io;devices;registration" \
+    -DCATHFLOW_BUILD_RENDER=OFF
+  run "asan build" cmake --build build-asan -j "${CATHFLOW_JOBS:-$(nproc)}" --target cathflow \
+    core_graph_tests nodes_io_tests nodes_devices_tests nodes_registration_tests
+  stage_done "asan build (core, io, devices, registration)" "$t"
   t=$(date +%s)
-  # detect_leaks: LeakSanitizer on; suppressions only for third-party libraries (scripts/lsan.supp).
-  ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1" \
-    LSAN_OPTIONS="suppressions=$root/scripts/lsan.supp:print_suppressions=0" \
-    UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
-    run "asan tests" ctest --test-dir build-asan --output-on-failure -j "$jobs" --timeout 1800 -LE gl
+  run "asan tests" env "${asan_env[@]}" ctest --test-dir build-asan --output-on-failure \
+    -j "$jobs" --timeout 1800 -L 'core_graph|nodes_io|nodes_devices|nodes_registration' \
+    -E "$asan_excluded"
   stage_done "asan tests" "$t"
 fi
 
+if has asan-full; then
+  t=$(date +%s)
+  run "asan-full configure" cmake -S . -B build-asan-full -G Ninja "${sanitizer_flags[@]}" \
+    -DCATHFLOW_SANITIZE=address
+  run "asan-full build" cmake --build build-asan-full -j "${CATHFLOW_JOBS:-$(nproc)}"
+  stage_done "asan-full build" "$t"
+  t=$(date +%s)
+  run "asan-full tests" env "${asan_env[@]}" ctest --test-dir build-asan-full \
+    --output-on-failure -j "$jobs" --timeout 3600 -E "$asan_excluded"
+  stage_done "asan-full tests" "$t"
+fi
+
+tsan_tests='live|Live|stop|on_error|diamond|chain|fan-out|drop_oldest|realtime|simulated|stale|frame ring|FrameGrabberShm|record|replay|Recorder|Replayer'
 if has tsan; then
   t=$(date +%s)
   run "tsan configure" cmake -S . -B build-tsan-ci -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCATHFLOW_SANITIZE=thread -DCATHFLOW_NODE_FOLDERS="io;devices" -DCATHFLOW_BUILD_RENDER=OFF \
+    -DCATHFLOW_SANITIZE=thread "-DCATHFLOW_NODE_FOLDERS=io;devices" -DCATHFLOW_BUILD_RENDER=OFF \
     -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF
   run "tsan build" cmake --build build-tsan-ci -j "${CATHFLOW_JOBS:-$(nproc)}" \
     --target cathflow core_graph_tests nodes_devices_tests nodes_io_tests
@@ -73,10 +111,10 @@ if has tsan; then
   t=$(date +%s)
   # The executor (batch and live), the live-run and CLI-stop tests, the frame ring (cross-process
   # seqlock), live cardiac phase and record/replay.
-  TSAN_OPTIONS="suppressions=$root/scripts/tsan.supp:halt_on_error=1:second_deadlock_stack=1" \
-    run "tsan tests" ctest --test-dir build-tsan-ci --output-on-failure -j "$jobs" --timeout 1800 \
-      -R 'live|Live|stop|on_error|diamond|chain|fan-out|drop_oldest|realtime|simulated|stale|frame ring|FrameGrabberShm|record|replay|Recorder|Replayer' \
-      -L 'core_graph|nodes_devices|nodes_io' 
+  run "tsan tests" env \
+    "TSAN_OPTIONS=suppressions=$root/scripts/tsan.supp:halt_on_error=1:second_deadlock_stack=1" \
+    ctest --test-dir build-tsan-ci --output-on-failure -j "$jobs" --timeout 1800 \
+    -R "$tsan_tests" -L 'core_graph|nodes_devices|nodes_io'
   stage_done "tsan tests" "$t"
 fi
 

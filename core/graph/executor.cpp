@@ -121,10 +121,139 @@ struct Bundle {
   std::vector<char> stale;                 // per input
 };
 
-struct Firing {
+// ThreadSanitizer builds only: Debian's libtbb is not instrumented, so TSan cannot see the
+// happens-before edges inside it (task spawn -> steal, enqueue -> run, wait_for_all() -> return,
+// arena.execute() delegation). The hand-off points are annotated instead: an object handed to TBB
+// is released at its own address once constructed (copy or move), and acquired there by the
+// thread that runs it, before any of its fields is read; every firing's end releases
+// tsan_flow_done, acquired after each wait_for_all(). Nothing of this is compiled into other
+// builds.
+#if defined(__SANITIZE_THREAD__)
+#define CATHFLOW_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define CATHFLOW_TSAN 1
+#endif
+#endif
+#if defined(CATHFLOW_TSAN)
+extern "C" void __tsan_acquire(void* addr);
+extern "C" void __tsan_release(void* addr);
+extern "C" void AnnotateNewMemory(const char* file, int line, const volatile void* mem,
+                                  unsigned long size);
+char tsan_flow_done;  // the sync object of "a firing ended" -> "wait_for_all() returned"
+inline void tsan_release(const void* a) {
+  __tsan_release(const_cast<void*>(a));
+}
+inline void tsan_acquire(const void* a) {
+  __tsan_acquire(const_cast<void*>(a));
+}
+#else
+inline void tsan_release(const void*) {}
+inline void tsan_acquire(const void*) {}
+#endif
+inline void tsan_flow_release() {
+#if defined(CATHFLOW_TSAN)
+  tsan_release(&tsan_flow_done);
+#endif
+}
+inline void tsan_flow_acquire() {
+#if defined(CATHFLOW_TSAN)
+  tsan_acquire(&tsan_flow_done);
+#endif
+}
+
+// TBB keeps its task objects in its own (uninstrumented) allocator and reuses their memory, so
+// TSan would take a Firing copied into reused memory for a race with the previous object there:
+// the storage is declared new before the members are written (first base: constructed first).
+template <class D>
+struct TsanFresh {
+#if defined(CATHFLOW_TSAN)
+  TsanFresh() {
+    AnnotateNewMemory(__FILE__, __LINE__, this, sizeof(D));
+  }
+  TsanFresh(const TsanFresh&) : TsanFresh() {}
+  TsanFresh& operator=(const TsanFresh&) {
+    return *this;
+  }
+#endif
+};
+
+struct Firing
+#if defined(CATHFLOW_TSAN)
+    : TsanFresh<Firing>
+#endif
+{
   Message single;                  // nodes with one plain queue input
   std::shared_ptr<Bundle> bundle;  // everything else
+#if defined(CATHFLOW_TSAN)
+  // A firing is copied into a TBB task (or a function_node's queue) by the thread that puts it
+  // and read by the worker that runs it: released here, acquired by the flow node's body.
+  Firing() = default;
+  Firing(Message s, std::shared_ptr<Bundle> b) : single(std::move(s)), bundle(std::move(b)) {
+    tsan_release(this);
+  }
+  Firing(const Firing& o) : TsanFresh<Firing>(), single(o.single), bundle(o.bundle) {
+    tsan_release(this);
+  }
+  Firing(Firing&& o) noexcept
+      : TsanFresh<Firing>(), single(std::move(o.single)), bundle(std::move(o.bundle)) {
+    tsan_release(this);
+  }
+  Firing& operator=(const Firing& o) {
+    single = o.single;
+    bundle = o.bundle;
+    tsan_release(this);
+    return *this;
+  }
+  Firing& operator=(Firing&& o) noexcept {
+    single = std::move(o.single);
+    bundle = std::move(o.bundle);
+    tsan_release(this);
+    return *this;
+  }
+  // The task holding it is destroyed after the function_node's own bookkeeping (concurrency
+  // count, queue), so this orders that bookkeeping before wait_for_all()'s return too.
+  ~Firing() {
+    tsan_flow_release();
+  }
+#endif
 };
+
+// A functor handed to tbb::task_arena::enqueue()/execute(), annotated like Firing: released at
+// its address when copied into TBB's task, acquired when run. Plain pass-through otherwise.
+template <class F>
+struct Handoff : TsanFresh<Handoff<F>> {
+  F f;
+  explicit Handoff(F fn) : f(std::move(fn)) { tsan_release(this); }
+  Handoff(const Handoff& o) : TsanFresh<Handoff<F>>(), f(o.f) { tsan_release(this); }
+  Handoff(Handoff&& o) noexcept : TsanFresh<Handoff<F>>(), f(std::move(o.f)) { tsan_release(this); }
+  Handoff& operator=(const Handoff&) = delete;
+  Handoff& operator=(Handoff&&) = delete;
+  ~Handoff() = default;
+  auto operator()() const {
+    tsan_acquire(this);
+    return f();
+  }
+};
+template <class F>
+Handoff<std::decay_t<F>> handoff(F&& f) {
+  return Handoff<std::decay_t<F>>(std::forward<F>(f));
+}
+
+// arena.execute(f) may run f on a worker while the caller waits inside libtbb: the caller's state
+// is released before, and f's effects are acquired after its return.
+// (The sync object is a global, not a capture: the worker must acquire before it reads any.)
+char tsan_execute_sync;
+template <class F>
+void arena_execute(tbb::task_arena& arena, F&& f) {
+  tsan_release(&tsan_execute_sync);
+  arena.execute([&] {
+    tsan_acquire(&tsan_execute_sync);
+    f();
+    tsan_release(&tsan_execute_sync);
+  });
+  tsan_acquire(&tsan_execute_sync);
+}
 
 using FlowNode = tbb::flow::function_node<Firing, tbb::flow::continue_msg, tbb::flow::queueing>;
 
@@ -315,9 +444,13 @@ struct Executor::Impl {
   std::atomic<bool> stop_requested{false};
   std::mutex fail_mutex;
   std::string failed_node, fail_message;
-  std::int64_t t0 = 0;
+  // Written by run(), read by reports()/now() from any thread (a monitor, the progress thread).
+  std::atomic<std::int64_t> t0{0};
   std::vector<Problem> configure_problems;
-  bool ran = false;
+  std::atomic<bool> ran{false};
+  // The flow graph for stop() from another thread: set once built (flow_graph itself is assigned
+  // by the run thread while stop() may read it).
+  std::atomic<tbb::flow::graph*> flow_graph_ptr{nullptr};
 
   // Live runs.
   bool live = false;
@@ -330,8 +463,12 @@ struct Executor::Impl {
 
   // Flow nodes unregister from their graph when destroyed: they must go before the graph.
   ~Impl() {
-    if (flow_graph) flow_graph->wait_for_all();
+    if (flow_graph) {
+      flow_graph->wait_for_all();
+      tsan_flow_acquire();
+    }
     for (auto& n : nodes) n->flow.reset();
+    flow_graph_ptr = nullptr;
     flow_graph.reset();
   }
 
@@ -785,24 +922,28 @@ void Executor::Impl::source_step(NodeRt& n) {
     }
     if (more && !stopping.load(std::memory_order_relaxed)) schedule_source(n);
   }
+  tsan_flow_release();
   flow_graph->release_wait();
 }
 
 void Executor::Impl::schedule_source(NodeRt& n) {
   flow_graph->reserve_wait();
-  arena->enqueue([this, np = &n] { source_step(*np); });
+  arena->enqueue(handoff([this, np = &n] { source_step(*np); }));
 }
 
 void Executor::Impl::build_flow() {
   flow_graph = std::make_unique<tbb::flow::graph>();
+  flow_graph_ptr = flow_graph.get();
   for (auto& up : nodes) {
     NodeRt* n = up.get();
     if (!n->decl->is_source) {
       const std::size_t conc =
           n->decl->concurrency == Concurrency::Parallel ? tbb::flow::unlimited : tbb::flow::serial;
       n->flow = std::make_unique<FlowNode>(*flow_graph, conc, [this, n](const Firing& f) {
+        tsan_acquire(&f);
         with_bypass([&] { fire(*n, f); });
         if (n->bounded) pump(*n);
+        tsan_flow_release();
         return tbb::flow::continue_msg();
       });
     }
@@ -890,7 +1031,7 @@ void Executor::Impl::run_live(tbb::task_arena& arena) {
   for (NodeRt* s : sources) s->thread = std::thread([this, s] { source_thread(*s); });
   const std::int64_t limit =
       opts.duration_s > 0 ? static_cast<std::int64_t>(opts.duration_s * 1e9) : 0;
-  arena.execute([&] {
+  arena_execute(arena, [&] {
     if (simulated) {
       for (;;) {
         {
@@ -903,6 +1044,7 @@ void Executor::Impl::run_live(tbb::task_arena& arena) {
           });
         }
         flow_graph->wait_for_all();  // drain what the last released message caused
+        tsan_flow_acquire();
         std::unique_lock lock(sim_mutex);
         if (stopping || sources_stop || sources_running == 0) break;
         NodeRt* next = nullptr;
@@ -1056,7 +1198,7 @@ void Executor::stop() {
     return;
   }
   I.stopping = true;
-  if (I.flow_graph) I.flow_graph->cancel();
+  if (tbb::flow::graph* g = I.flow_graph_ptr.load()) g->cancel();
 }
 
 Node* Executor::node(std::string_view id) const {
@@ -1177,6 +1319,7 @@ RunResult Executor::run() {
         if (n->decl->is_source) I.schedule_source(*n);
     }
     I.flow_graph->wait_for_all();
+    tsan_flow_acquire();
     // finish() in topological order; anything a node emits there drains before the next.
     for (NodeRt* n : I.topo) {
       ContextImpl ctx(I, *n, nullptr);
@@ -1188,6 +1331,7 @@ RunResult Executor::run() {
         I.fail(*n, "unknown exception in finish()");
       }
       I.flow_graph->wait_for_all();
+      tsan_flow_acquire();
     }
   };
   // An explicit arena: its size is the thread count asked for (TBB's global_control still caps
@@ -1202,9 +1346,9 @@ RunResult Executor::run() {
   // asked for 1 thread would run sources and their parallel_for on 2.
   tbb::task_arena arena(conc, (I.live || conc == 1) ? 0 : 1);
   I.arena = &arena;
-  arena.execute([&] { I.build_flow(); });
+  arena_execute(arena, [&] { I.build_flow(); });
   if (I.live) I.run_live(arena);
-  arena.execute(body);
+  arena_execute(arena, body);
   I.arena = nullptr;
 
   {
