@@ -10,6 +10,7 @@
 #include "core/phantom/phantom_model.hpp"
 #include "core/types/geometry.hpp"
 #include "core/types/mesh.hpp"
+#include "nodes/render/render_support.hpp"  // test meshes
 
 namespace cathflow::test {
 
@@ -55,32 +56,6 @@ bool has_warning(const nlohmann::json& status, const std::string& prefix) {
 
 namespace {
 
-Mesh ellipsoid(Vec3 c, Vec3 r, int nu, int nv) {
-  Mesh m;
-  m.frame = "patient";
-  const double pi = 3.14159265358979323846;
-  m.vertices.push_back({c.x, c.y, c.z + r.z});
-  for (int j = 1; j < nv; ++j)
-    for (int i = 0; i < nu; ++i) {
-      const double th = pi * j / nv, ph = 2 * pi * i / nu;
-      m.vertices.push_back({c.x + r.x * std::sin(th) * std::cos(ph),
-                            c.y + r.y * std::sin(th) * std::sin(ph), c.z + r.z * std::cos(th)});
-    }
-  m.vertices.push_back({c.x, c.y, c.z - r.z});
-  const auto id = [&](int j, int i) {
-    return static_cast<std::uint32_t>(1 + (j - 1) * nu + (i % nu));
-  };
-  const auto south = static_cast<std::uint32_t>(m.vertices.size() - 1);
-  for (int i = 0; i < nu; ++i) m.triangles.push_back({0, id(1, i), id(1, i + 1)});
-  for (int j = 1; j < nv - 1; ++j)
-    for (int i = 0; i < nu; ++i) {
-      m.triangles.push_back({id(j, i), id(j + 1, i), id(j + 1, i + 1)});
-      m.triangles.push_back({id(j, i), id(j + 1, i + 1), id(j, i + 1)});
-    }
-  for (int i = 0; i < nu; ++i) m.triangles.push_back({id(nv - 1, i), south, id(nv - 1, i + 1)});
-  return m;
-}
-
 class MovingSeries final : public Node {
  public:
   static NodeDecl declare() {
@@ -100,7 +75,8 @@ class MovingSeries final : public Node {
     const int n = heart.phase_count();
     for (int i = 0; i < n; ++i) {
       const double k = 1.0 - 0.3 * std::sin(3.14159265358979 * i / n);
-      auto m = std::make_shared<Mesh>(ellipsoid({0, 0, 0}, {30 * k, 24 * k, 26 * k}, 32, 16));
+      auto m =
+          std::make_shared<Mesh>(ellipsoid({0, 0, 0}, {30 * k, 24 * k, 26 * k}, 32, 16, "patient"));
       m->phase_index = i;
       m->phase_count = n;
       s->phases.push_back(m);

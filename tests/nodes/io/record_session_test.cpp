@@ -81,7 +81,12 @@ std::vector<std::uint64_t> seqs_of(std::span<const std::uint8_t> b, ScanResult* 
 
 std::string problems_text(const ScanResult& s) {
   std::string t;
-  for (const auto& p : s.problems) t += "@" + std::to_string(p.offset) + ": " + p.what + "\n";
+  for (const auto& p : s.problems) {
+    // Appended piece by piece: GCC 12 warns (-Wrestrict, a false positive) on "@" + string&&.
+    t += '@';
+    t += std::to_string(p.offset);
+    t += ": " + p.what + "\n";
+  }
   return t;
 }
 
