@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/sys/format.hpp"
+
 namespace cathflow::devices {
 
 void CardiacPhaseEstimator::set_series(std::vector<double> trigger_times_ms,
@@ -15,8 +17,8 @@ void CardiacPhaseEstimator::set_series(std::vector<double> trigger_times_ms,
   for (std::size_t i = 1; i < trigger_times_ms.size(); ++i)
     if (!(trigger_times_ms[i] > trigger_times_ms[i - 1]))
       throw std::invalid_argument("mesh series: trigger times: expected ascending times, found " +
-                                  std::to_string(trigger_times_ms[i - 1]) + " then " +
-                                  std::to_string(trigger_times_ms[i]) + " ms");
+                                  num(trigger_times_ms[i - 1]) + " then " +
+                                  num(trigger_times_ms[i]) + " ms");
   if (!(nominal_interval_ms >= 0) || !std::isfinite(nominal_interval_ms))
     throw std::invalid_argument("mesh series: nominal interval: expected >= 0 ms, found " +
                                 std::to_string(nominal_interval_ms));

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "core/graph/node.hpp"
+#include "core/sys/format.hpp"
 #include "core/types/image.hpp"
 #include "nodes/devices/frame_ring.hpp"
 
@@ -169,7 +170,7 @@ class FrameGrabberShm final : public Node {
           stalled_ = true;
           last_hold_ = {};
           ctx.warn("producer stalled: no frame for " + std::to_string(silence) + " ms (limit " +
-                   std::to_string(stall_ms_) + " ms)");
+                   num(stall_ms_) + " ms)");
         }
         if (hold(ctx)) return true;
       }

@@ -21,8 +21,8 @@
 #include <thread>
 
 #include "core/graph/node.hpp"
+#include "core/sys/format.hpp"
 #include "core/types/geometry.hpp"
-#include "nodes/devices/format.hpp"
 #include "nodes/devices/igtl_client.hpp"
 
 namespace cathflow::devices {
@@ -253,7 +253,7 @@ class TrackingStream final : public Node {
                                                std::chrono::duration<double>(reconnect_s_));
             if (!warned_unreachable_) {
               ctx.warn("OpenIGTLink server " + igtl_->where() + " unreachable (" + err +
-                       "); retrying every " + seconds_text(reconnect_s_) + " s");
+                       "); retrying every " + num(reconnect_s_) + " s");
               warned_unreachable_ = true;
             }
             if (go_stale(ctx)) return true;
@@ -269,8 +269,8 @@ class TrackingStream final : public Node {
       std::string err;
       const auto st = igtl_->next(20, t, err);
       if (st == IgtlClient::Status::Closed) {
-        ctx.warn("OpenIGTLink: " + err + "; poses stale, reconnecting every " +
-                 seconds_text(reconnect_s_) + " s");
+        ctx.warn("OpenIGTLink: " + err + "; poses stale, reconnecting every " + num(reconnect_s_) +
+                 " s");
         next_attempt_ = clock::now();
         if (go_stale(ctx)) return true;
         continue;
@@ -279,7 +279,7 @@ class TrackingStream final : public Node {
         if (clock::now() - last_rx_ > std::chrono::duration<double>(timeout_s_)) {
           if (!stale_) {
             ctx.warn("OpenIGTLink server " + igtl_->where() + ": no TRANSFORM for " +
-                     seconds_text(timeout_s_) + " s; poses stale");
+                     num(timeout_s_) + " s; poses stale");
           }
           if (go_stale(ctx)) return true;
         }

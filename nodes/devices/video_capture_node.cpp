@@ -16,8 +16,8 @@
 #include <string>
 
 #include "core/graph/node.hpp"
+#include "core/sys/format.hpp"
 #include "core/types/image.hpp"
-#include "nodes/devices/format.hpp"
 
 namespace cathflow::devices {
 namespace {
@@ -151,7 +151,7 @@ class VideoCapture final : public Node {
         if (index_ == 0) throw std::runtime_error(name_ + ": no frame could be decoded");
         ctx.info(name_ + ": end of file after " + std::to_string(index_) + " frames");
       } else {
-        ctx.warn(name_ + ": no frame for " + seconds_text(timeout_s_) + " s after " +
+        ctx.warn(name_ + ": no frame for " + num(timeout_s_) + " s after " +
                  std::to_string(index_) +
                  " frames — device lost (unplugged or no signal); "
                  "stream ended");

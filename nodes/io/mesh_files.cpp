@@ -16,6 +16,7 @@
 #include <stdexcept>
 
 #include "core/graph/graph_io.hpp"
+#include "core/sys/format.hpp"
 
 namespace cathflow::io {
 
@@ -423,8 +424,7 @@ MeshSeries read_mesh_series(const fs::path& folder) {
   for (std::size_t i = 1; i < s.trigger_times_ms.size(); ++i)
     if (!(s.trigger_times_ms[i] > s.trigger_times_ms[i - 1]))
       throw bad("trigger times must ascend: phase " + std::to_string(i) + " has " +
-                std::to_string(s.trigger_times_ms[i]) + " ms after " +
-                std::to_string(s.trigger_times_ms[i - 1]) + " ms");
+                num(s.trigger_times_ms[i]) + " ms after " + num(s.trigger_times_ms[i - 1]) + " ms");
   return s;
 }
 

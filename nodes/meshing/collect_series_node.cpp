@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/graph/node.hpp"
+#include "core/sys/format.hpp"
 #include "core/types/mesh.hpp"
 
 namespace cathflow::meshing {
@@ -36,9 +37,9 @@ class CollectSeries final : public Node {
                                  std::to_string(m.phase_index));
       if (n > 0 && m.trigger_time_ms < series->trigger_times_ms.back())
         throw std::runtime_error("input 'meshes': phase " + std::to_string(m.phase_index) +
-                                 " has trigger time " + std::to_string(m.trigger_time_ms) +
+                                 " has trigger time " + num(m.trigger_time_ms) +
                                  " ms, before phase " + std::to_string(meshes[n - 1]->phase_index) +
-                                 "'s " + std::to_string(series->trigger_times_ms.back()) +
+                                 "'s " + num(series->trigger_times_ms.back()) +
                                  " ms; expected ascending trigger times");
       if (m.triangles.empty())
         throw std::runtime_error("input 'meshes': phase " + std::to_string(m.phase_index) +
@@ -48,8 +49,8 @@ class CollectSeries final : public Node {
       if (m.nominal_interval_ms > 0) series->nominal_interval_ms = m.nominal_interval_ms;
     }
     ctx.info(std::to_string(meshes.size()) + " phases, trigger times " +
-             std::to_string(series->trigger_times_ms.front()) + " .. " +
-             std::to_string(series->trigger_times_ms.back()) + " ms");
+             num(series->trigger_times_ms.front()) + " .. " + num(series->trigger_times_ms.back()) +
+             " ms");
     ctx.emit<MeshSeries>("series", std::move(series));
   }
 };

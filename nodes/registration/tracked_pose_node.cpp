@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "core/graph/node.hpp"
+#include "core/sys/format.hpp"
 #include "core/types/geometry.hpp"
 #include "nodes/registration/calibration.hpp"
 #include "nodes/registration/chain.hpp"
@@ -118,7 +119,7 @@ class TrackedPose final : public Node {
     const std::int64_t skew = std::llabs(table_->timestamp_ns - carm_->timestamp_ns);
     if (skew > max_skew_ns_) {
       if (!skew_warned_)
-        ctx.warn("table and C-arm poses are " + std::to_string(skew / 1e6) +
+        ctx.warn("table and C-arm poses are " + num(skew / 1e6) +
                  " ms apart (more than max_skew_ms); the transform may lag a motion");
       skew_warned_ = true;
     } else {

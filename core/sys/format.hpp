@@ -1,0 +1,17 @@
+// Numbers in messages, as people write them.
+#pragma once
+
+#include <sstream>
+#include <string>
+
+namespace cathflow {
+
+/// A number with up to 6 significant digits and no trailing zeros: 0.2, 814.286, 500 — not
+/// std::to_string's 0.200000 (use it for doubles in error and warning messages).
+inline std::string num(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+}  // namespace cathflow
