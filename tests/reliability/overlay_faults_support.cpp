@@ -10,23 +10,13 @@
 #include "core/phantom/phantom_model.hpp"
 #include "core/types/geometry.hpp"
 #include "core/types/mesh.hpp"
-#include "nodes/render/render_support.hpp"  // test meshes
+#include "nodes/render/render_support.hpp"  // test meshes, warning_pixels
 
 namespace cathflow::test {
 
 FaultLog& fault_log() {
   static FaultLog log;
   return log;
-}
-
-int warning_pixels(const Image2D& img) {
-  int n = 0;
-  for (int y = 0; y < img.height / 4; ++y)
-    for (int x = 0; x < img.width; ++x) {
-      const auto* p = &img.pixels[(static_cast<std::size_t>(y) * img.width + x) * 3];
-      if (p[0] > 150 && p[1] < 40 && p[2] < 40) ++n;
-    }
-  return n;
 }
 
 GreenBlob green_blob(const Image2D& img) {

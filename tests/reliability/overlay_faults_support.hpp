@@ -18,11 +18,9 @@
 
 #include "core/types/image.hpp"
 #include "core/types/signals.hpp"
+#include "nodes/render/render_support.hpp"  // warning_pixels, test meshes
 
 namespace cathflow::test {
-
-/// Red warning-box pixels in the top quarter (where render.Overlay draws its warnings).
-int warning_pixels(const Image2D& img);
 
 struct GreenBlob {
   int pixels = 0;

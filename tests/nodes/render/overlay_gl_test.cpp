@@ -13,6 +13,7 @@
 using namespace cathflow;
 using namespace cathflow::render;
 using cathflow::test::carm_projection;
+using cathflow::test::warning_pixels;
 
 namespace {
 
@@ -63,17 +64,6 @@ std::shared_ptr<const XrayFrame> black(int w, int h) {
   f->height = h;
   f->pixels.assign(static_cast<std::size_t>(w) * h, 0);
   return f;
-}
-
-// Red warning boxes drawn in the top quarter.
-int warning_pixels(const Image2D& img) {
-  int n = 0;
-  for (int y = 0; y < img.height / 4; ++y)
-    for (int x = 0; x < img.width; ++x) {
-      const auto* p = &img.pixels[(static_cast<std::size_t>(y) * img.width + x) * 3];
-      if (p[0] > 150 && p[1] < 40 && p[2] < 40) ++n;
-    }
-  return n;
 }
 
 }  // namespace

@@ -124,6 +124,17 @@ inline bool near_boundary(const std::vector<std::uint8_t>& m, int w, int h, int 
   return in && out;
 }
 
+/// Red warning-box pixels in the top quarter (where render.Overlay draws its warnings).
+inline int warning_pixels(const Image2D& img) {
+  int n = 0;
+  for (int y = 0; y < img.height / 4; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      const auto* p = &img.pixels[(static_cast<std::size_t>(y) * img.width + x) * 3];
+      if (p[0] > 150 && p[1] < 40 && p[2] < 40) ++n;
+    }
+  return n;
+}
+
 inline cv::Mat to_bgr(const Image2D& img) {
   REQUIRE(img.channels == 3);
   cv::Mat m(img.height, img.width, CV_8UC3, const_cast<std::uint8_t*>(img.pixels.data()));
