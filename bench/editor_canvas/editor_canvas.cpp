@@ -31,6 +31,7 @@
 #include <thread>
 
 #include "core/graph/graph_io.hpp"
+#include "core/sys/heap.hpp"
 #include "editor/app.hpp"
 
 using namespace cathflow;
@@ -106,6 +107,8 @@ double process_cpu_ms() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The heap settings of cathflow-editor's main(), so the figures are the editor's.
+  sys::keep_freed_memory_for_reuse();
   int frames = 300;
   std::filesystem::path shots;  // --screenshots DIR: one PNG per case, to check the look
   for (int i = 1; i + 1 < argc; ++i) {
