@@ -27,6 +27,8 @@
 #include <thread>
 #include <unordered_map>
 
+#include "core/sys/tsan.hpp"
+
 namespace cathflow {
 
 std::string_view to_string(NodeState s) {
@@ -128,28 +130,10 @@ struct Bundle {
 // thread that runs it, before any of its fields is read; every firing's end releases
 // tsan_flow_done, acquired after each wait_for_all(). Nothing of this is compiled into other
 // builds.
-#if defined(__SANITIZE_THREAD__)
-#define CATHFLOW_TSAN 1
-#elif defined(__has_feature)
-#if __has_feature(thread_sanitizer)
-#define CATHFLOW_TSAN 1
-#endif
-#endif
+using sys::tsan_acquire;
+using sys::tsan_release;
 #if defined(CATHFLOW_TSAN)
-extern "C" void __tsan_acquire(void* addr);
-extern "C" void __tsan_release(void* addr);
-extern "C" void AnnotateNewMemory(const char* file, int line, const volatile void* mem,
-                                  unsigned long size);
 char tsan_flow_done;  // the sync object of "a firing ended" -> "wait_for_all() returned"
-inline void tsan_release(const void* a) {
-  __tsan_release(const_cast<void*>(a));
-}
-inline void tsan_acquire(const void* a) {
-  __tsan_acquire(const_cast<void*>(a));
-}
-#else
-inline void tsan_release(const void*) {}
-inline void tsan_acquire(const void*) {}
 #endif
 inline void tsan_flow_release() {
 #if defined(CATHFLOW_TSAN)
@@ -162,27 +146,8 @@ inline void tsan_flow_acquire() {
 #endif
 }
 
-// TBB keeps its task objects in its own (uninstrumented) allocator and reuses their memory, so
-// TSan would take a Firing copied into reused memory for a race with the previous object there:
-// the storage is declared new before the members are written (first base: constructed first).
-template <class D>
-struct TsanFresh {
-#if defined(CATHFLOW_TSAN)
-  TsanFresh() {
-    AnnotateNewMemory(__FILE__, __LINE__, this, sizeof(D));
-  }
-  TsanFresh(const TsanFresh&) : TsanFresh() {}
-  TsanFresh& operator=(const TsanFresh&) {
-    return *this;
-  }
-#endif
-};
-
-struct Firing
-#if defined(CATHFLOW_TSAN)
-    : TsanFresh<Firing>
-#endif
-{
+// TBB's task storage is fresh memory to TSan: core/sys/tsan_tbb_memory.cpp.
+struct Firing {
   Message single;                  // nodes with one plain queue input
   std::shared_ptr<Bundle> bundle;  // everything else
 #if defined(CATHFLOW_TSAN)
@@ -192,11 +157,10 @@ struct Firing
   Firing(Message s, std::shared_ptr<Bundle> b) : single(std::move(s)), bundle(std::move(b)) {
     tsan_release(this);
   }
-  Firing(const Firing& o) : TsanFresh<Firing>(), single(o.single), bundle(o.bundle) {
+  Firing(const Firing& o) : single(o.single), bundle(o.bundle) {
     tsan_release(this);
   }
-  Firing(Firing&& o) noexcept
-      : TsanFresh<Firing>(), single(std::move(o.single)), bundle(std::move(o.bundle)) {
+  Firing(Firing&& o) noexcept : single(std::move(o.single)), bundle(std::move(o.bundle)) {
     tsan_release(this);
   }
   Firing& operator=(const Firing& o) {
@@ -222,11 +186,11 @@ struct Firing
 // A functor handed to tbb::task_arena::enqueue()/execute(), annotated like Firing: released at
 // its address when copied into TBB's task, acquired when run. Plain pass-through otherwise.
 template <class F>
-struct Handoff : TsanFresh<Handoff<F>> {
+struct Handoff {
   F f;
   explicit Handoff(F fn) : f(std::move(fn)) { tsan_release(this); }
-  Handoff(const Handoff& o) : TsanFresh<Handoff<F>>(), f(o.f) { tsan_release(this); }
-  Handoff(Handoff&& o) noexcept : TsanFresh<Handoff<F>>(), f(std::move(o.f)) { tsan_release(this); }
+  Handoff(const Handoff& o) : f(o.f) { tsan_release(this); }
+  Handoff(Handoff&& o) noexcept : f(std::move(o.f)) { tsan_release(this); }
   Handoff& operator=(const Handoff&) = delete;
   Handoff& operator=(Handoff&&) = delete;
   ~Handoff() = default;
@@ -246,12 +210,13 @@ Handoff<std::decay_t<F>> handoff(F&& f) {
 char tsan_execute_sync;
 template <class F>
 void arena_execute(tbb::task_arena& arena, F&& f) {
-  tsan_release(&tsan_execute_sync);
-  arena.execute([&] {
+  const auto body = [&] {
     tsan_acquire(&tsan_execute_sync);
     f();
     tsan_release(&tsan_execute_sync);
-  });
+  };
+  tsan_release(&tsan_execute_sync);  // after the closure is written: the worker reads it
+  arena.execute(body);
   tsan_acquire(&tsan_execute_sync);
 }
 
@@ -922,8 +887,9 @@ void Executor::Impl::source_step(NodeRt& n) {
     }
     if (more && !stopping.load(std::memory_order_relaxed)) schedule_source(n);
   }
+  tbb::flow::graph* g = flow_graph.get();  // read before the release: ~Impl() resets it
   tsan_flow_release();
-  flow_graph->release_wait();
+  g->release_wait();
 }
 
 void Executor::Impl::schedule_source(NodeRt& n) {

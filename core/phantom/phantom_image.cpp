@@ -2,12 +2,13 @@
 #include "core/phantom/phantom_image.hpp"
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <random>
+
+#include "core/sys/parallel.hpp"
 
 namespace cathflow::phantom {
 
@@ -55,51 +56,53 @@ std::vector<float> rasterise(const HeartModel& m, int phase, ValueFn value) {
   // Probe lattice at half-voxel spacing: index (2i+1) is voxel i's centre.
   const int px = 2 * nx + 1, py = 2 * ny + 1, pz = 2 * nz + 1;
   std::vector<std::uint8_t> probe(static_cast<std::size_t>(px) * py * pz);
-  tbb::parallel_for(tbb::blocked_range<int>(0, pz * py), [&](const tbb::blocked_range<int>& r) {
-    for (int row = r.begin(); row != r.end(); ++row) {
-      const int b = row % py, c = row / py;
-      for (int a = 0; a < px; ++a)
-        probe[(static_cast<std::size_t>(c) * py + b) * px + a] = static_cast<std::uint8_t>(
-            m.tissue(phase, point(0.5 * a - 0.5, 0.5 * b - 0.5, 0.5 * c - 0.5)));
-    }
-  });
+  cathflow::sys::parallel_for(
+      tbb::blocked_range<int>(0, pz * py), [&](const tbb::blocked_range<int>& r) {
+        for (int row = r.begin(); row != r.end(); ++row) {
+          const int b = row % py, c = row / py;
+          for (int a = 0; a < px; ++a)
+            probe[(static_cast<std::size_t>(c) * py + b) * px + a] = static_cast<std::uint8_t>(
+                m.tissue(phase, point(0.5 * a - 0.5, 0.5 * b - 0.5, 0.5 * c - 0.5)));
+        }
+      });
 
   const int sx = subsamples(g.spacing[0]), sy = subsamples(g.spacing[1]),
             sz = subsamples(g.spacing[2]);
   std::vector<float> out(g.voxel_count());
-  tbb::parallel_for(tbb::blocked_range<int>(0, nz * ny), [&](const tbb::blocked_range<int>& r) {
-    for (int row = r.begin(); row != r.end(); ++row) {
-      const int j = row % ny, k = row / ny;
-      for (int i = 0; i < nx; ++i) {
-        auto at = [&](int a, int b, int c) {
-          return probe[(static_cast<std::size_t>(2 * k + 1 + c) * py + (2 * j + 1 + b)) * px +
-                       (2 * i + 1 + a)];
-        };
-        const Tissue centre = static_cast<Tissue>(at(0, 0, 0));
-        const std::uint8_t cls = mix_class(centre);
-        bool mixed = false;
-        for (int c = -1; c <= 1 && !mixed; ++c)
-          for (int b = -1; b <= 1 && !mixed; ++b)
-            for (int a = -1; a <= 1 && !mixed; ++a)
-              mixed = mix_class(static_cast<Tissue>(at(a, b, c))) != cls;
-        double v;
-        if (!mixed) {
-          v = value(centre, point(i, j, k));
-        } else {
-          double sum = 0;
-          for (int c = 0; c < sz; ++c)
-            for (int b = 0; b < sy; ++b)
-              for (int a = 0; a < sx; ++a) {
-                const Vec3 p = point(i - 0.5 + (a + 0.5) / sx, j - 0.5 + (b + 0.5) / sy,
-                                     k - 0.5 + (c + 0.5) / sz);
-                sum += value(m.tissue(phase, p), p);
-              }
-          v = sum / (sx * sy * sz);
+  cathflow::sys::parallel_for(
+      tbb::blocked_range<int>(0, nz * ny), [&](const tbb::blocked_range<int>& r) {
+        for (int row = r.begin(); row != r.end(); ++row) {
+          const int j = row % ny, k = row / ny;
+          for (int i = 0; i < nx; ++i) {
+            auto at = [&](int a, int b, int c) {
+              return probe[(static_cast<std::size_t>(2 * k + 1 + c) * py + (2 * j + 1 + b)) * px +
+                           (2 * i + 1 + a)];
+            };
+            const Tissue centre = static_cast<Tissue>(at(0, 0, 0));
+            const std::uint8_t cls = mix_class(centre);
+            bool mixed = false;
+            for (int c = -1; c <= 1 && !mixed; ++c)
+              for (int b = -1; b <= 1 && !mixed; ++b)
+                for (int a = -1; a <= 1 && !mixed; ++a)
+                  mixed = mix_class(static_cast<Tissue>(at(a, b, c))) != cls;
+            double v;
+            if (!mixed) {
+              v = value(centre, point(i, j, k));
+            } else {
+              double sum = 0;
+              for (int c = 0; c < sz; ++c)
+                for (int b = 0; b < sy; ++b)
+                  for (int a = 0; a < sx; ++a) {
+                    const Vec3 p = point(i - 0.5 + (a + 0.5) / sx, j - 0.5 + (b + 0.5) / sy,
+                                         k - 0.5 + (c + 0.5) / sz);
+                    sum += value(m.tissue(phase, p), p);
+                  }
+              v = sum / (sx * sy * sz);
+            }
+            out[g.index(i, j, k)] = static_cast<float>(v);
+          }
         }
-        out[g.index(i, j, k)] = static_cast<float>(v);
-      }
-    }
-  });
+      });
   return out;
 }
 

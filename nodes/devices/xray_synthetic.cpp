@@ -3,7 +3,6 @@
 #include "nodes/devices/xray_synthetic.hpp"
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -11,6 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "core/sys/parallel.hpp"
 
 namespace cathflow::devices {
 namespace {
@@ -458,35 +459,36 @@ std::shared_ptr<const std::vector<float>> XraySimulator::anatomy_map(const Proje
       hy1 = static_cast<int>(std::clamp(std::ceil(v1) + 1, -1.0, static_cast<double>(h)));
     }
   }
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y != rows.end(); ++y) {
-      const bool heart_row = y >= hy0 && y <= hy1;
-      float* out = map->data() + static_cast<std::size_t>(y) * w;
-      for (int x = 0; x < w; ++x) {
-        double a;
-        if (heart_row && x >= hx0 && x <= hx1) {
-          const auto l = chords_mm(g, phase, x, y);
-          a = cfg_.mu_body_per_mm * l[0] + cfg_.blood_contrast_per_mm * (l[1] + l[3]) +
-              cfg_.myocardium_contrast_per_mm * (l[2] + l[4]);
-        } else {
-          // Body only: the heart terms vanish outside its box.
-          const Vec3 d = g.du * x + g.dv * y + g.d0;
-          const double ox = (g.source.x - body_cx_) / body_ax_,
-                       oy = (g.source.y - body_cy_) / body_ay_;
-          const double dx = d.x / body_ax_, dy = d.y / body_ay_;
-          const double qa = dx * dx + dy * dy, qb = ox * dx + oy * dy, qc = ox * ox + oy * oy - 1,
-                       disc = qb * qb - qa * qc;
-          double len = 0;
-          if (qa > 0 && disc > 0) {
-            const double r = std::sqrt(disc);
-            len = std::max(0.0, (-qb + r) / qa) - std::max(0.0, (-qb - r) / qa);
+  cathflow::sys::parallel_for(
+      tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y != rows.end(); ++y) {
+          const bool heart_row = y >= hy0 && y <= hy1;
+          float* out = map->data() + static_cast<std::size_t>(y) * w;
+          for (int x = 0; x < w; ++x) {
+            double a;
+            if (heart_row && x >= hx0 && x <= hx1) {
+              const auto l = chords_mm(g, phase, x, y);
+              a = cfg_.mu_body_per_mm * l[0] + cfg_.blood_contrast_per_mm * (l[1] + l[3]) +
+                  cfg_.myocardium_contrast_per_mm * (l[2] + l[4]);
+            } else {
+              // Body only: the heart terms vanish outside its box.
+              const Vec3 d = g.du * x + g.dv * y + g.d0;
+              const double ox = (g.source.x - body_cx_) / body_ax_,
+                           oy = (g.source.y - body_cy_) / body_ay_;
+              const double dx = d.x / body_ax_, dy = d.y / body_ay_;
+              const double qa = dx * dx + dy * dy, qb = ox * dx + oy * dy,
+                           qc = ox * ox + oy * oy - 1, disc = qb * qb - qa * qc;
+              double len = 0;
+              if (qa > 0 && disc > 0) {
+                const double r = std::sqrt(disc);
+                len = std::max(0.0, (-qb + r) / qa) - std::max(0.0, (-qb - r) / qa);
+              }
+              a = cfg_.mu_body_per_mm * std::max(0.0, len) * norm(d);
+            }
+            out[x] = static_cast<float>(a);
           }
-          a = cfg_.mu_body_per_mm * std::max(0.0, len) * norm(d);
         }
-        out[x] = static_cast<float>(a);
-      }
-    }
-  });
+      });
   std::lock_guard lock(cache_mutex_);
   const std::size_t bytes = map->size() * sizeof(float);
   std::size_t held = 0;
@@ -522,28 +524,30 @@ XrayFrame XraySimulator::render(const Projection& p, int phase, double t_s,
   const double scale = maxv / (cfg_.window_max - cfg_.window_min);
   const double n0 = cfg_.photons_per_pixel, log_n0 = std::log(n0);
   const std::uint64_t frame_seed = splitmix(cfg_.noise_seed ^ splitmix(frame_index + 1));
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y != rows.end(); ++y) {
-      Xoshiro rng(frame_seed + static_cast<std::uint64_t>(y));
-      Normal normal{rng};
-      const std::size_t row = static_cast<std::size_t>(y) * w;
-      const bool cath_row = y >= cath.y0 && y < cath.y0 + cath.h;
-      for (int x = 0; x < w; ++x) {
-        const std::size_t i = row + x;
-        const double a = (*anatomy)[i] + (cath_row ? cath.at(x, y) : 0.f);
-        double measured = a;
-        if (cfg_.noise) {
-          // Photon count N ~ Poisson(lambda), Gaussian with the same mean and variance above 64.
-          const float lambda = static_cast<float>(n0) * std::exp(-static_cast<float>(a));
-          const float count = lambda > 64 ? lambda + std::sqrt(lambda) * normal()
-                                          : static_cast<float>(poisson_small(lambda, rng));
-          measured = log_n0 - std::log(std::max(count, 0.5f));
+  cathflow::sys::parallel_for(
+      tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y != rows.end(); ++y) {
+          Xoshiro rng(frame_seed + static_cast<std::uint64_t>(y));
+          Normal normal{rng};
+          const std::size_t row = static_cast<std::size_t>(y) * w;
+          const bool cath_row = y >= cath.y0 && y < cath.y0 + cath.h;
+          for (int x = 0; x < w; ++x) {
+            const std::size_t i = row + x;
+            const double a = (*anatomy)[i] + (cath_row ? cath.at(x, y) : 0.f);
+            double measured = a;
+            if (cfg_.noise) {
+              // Photon count N ~ Poisson(lambda), Gaussian with the same mean and variance
+              // above 64.
+              const float lambda = static_cast<float>(n0) * std::exp(-static_cast<float>(a));
+              const float count = lambda > 64 ? lambda + std::sqrt(lambda) * normal()
+                                              : static_cast<float>(poisson_small(lambda, rng));
+              measured = log_n0 - std::log(std::max(count, 0.5f));
+            }
+            const double val = std::clamp((measured - cfg_.window_min) * scale, 0.0, maxv);
+            f.pixels[i] = static_cast<std::uint16_t>(val + 0.5);
+          }
         }
-        const double val = std::clamp((measured - cfg_.window_min) * scale, 0.0, maxv);
-        f.pixels[i] = static_cast<std::uint16_t>(val + 0.5);
-      }
-    }
-  });
+      });
   if (truth) {
     truth->tip = tip;
     double wd = 0;

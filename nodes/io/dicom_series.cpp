@@ -9,7 +9,6 @@
 #include <dcmtk/dcmdata/dcsequen.h>
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmdata/dcxfer.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -23,6 +22,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/sys/parallel.hpp"
 #include "nodes/io/dicom_codecs.hpp"
 
 namespace cathflow::io {
@@ -376,7 +376,7 @@ DicomScan scan_dicom(const fs::path& input, const DicomScanOptions& opt) {
   std::vector<std::vector<DicomFrame>> per_file(files.size());
   std::vector<int> status(files.size(), 0);  // 0 image, 1 non-image, 2 not DICOM, 3 unreadable
   std::vector<std::string> why(files.size());
-  tbb::parallel_for(std::size_t(0), files.size(), [&](std::size_t i) {
+  cathflow::sys::parallel_for(std::size_t(0), files.size(), [&](std::size_t i) {
     const fs::path& f = files[i];
     if (!looks_like_dicom(f)) {
       status[i] = 2;
@@ -1134,7 +1134,7 @@ std::vector<Volume> load_volumes(const AssembledSeries& s, const LoadOptions& op
                                                                            by_file.end());
   std::mutex mu;
   std::exception_ptr failure;
-  tbb::parallel_for(std::size_t(0), jobs.size(), [&](std::size_t j) {
+  cathflow::sys::parallel_for(std::size_t(0), jobs.size(), [&](std::size_t j) {
     try {
       std::vector<float*> dst;
       for (const DicomFrame* f : jobs[j].second) {

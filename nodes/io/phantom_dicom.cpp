@@ -5,7 +5,6 @@
 #include <dcmtk/dcmdata/dcfilefo.h>
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmdata/dcxfer.h>
-#include <tbb/parallel_for.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,6 +17,7 @@
 
 #include "core/graph/graph_io.hpp"
 #include "core/phantom/phantom_image.hpp"
+#include "core/sys/parallel.hpp"
 #include "nodes/io/dicom_codecs.hpp"
 
 namespace cathflow::io {
@@ -200,7 +200,7 @@ PhantomWriteResult write_phantom(const HeartModel& model, const fs::path& out,
     std::atomic<int> done{0}, files{0};
     std::mutex progress_mutex;
     std::exception_ptr failure;
-    tbb::parallel_for(0, n, [&](int p) {
+    cathflow::sys::parallel_for(0, n, [&](int p) {
       try {
         const Volume v = phantom::render_phase(model, p);
         files += write_phase_dicom(model, v, p, tmp);

@@ -7,7 +7,6 @@
 // of as many phases as the run has worker threads, the batch's phases in parallel (each phase
 // has its own noise stream, so the volumes are bit-identical to rendering them one by one), and
 // emits one phase per generate() call; downstream nodes work on emitted phases meanwhile.
-#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -20,6 +19,7 @@
 #include "core/graph/node.hpp"
 #include "core/phantom/phantom_image.hpp"
 #include "core/phantom/phantom_model.hpp"
+#include "core/sys/parallel.hpp"
 #include "core/types/volume.hpp"
 #include "nodes/io/phantom_dicom.hpp"
 
@@ -109,7 +109,7 @@ class Phantom final : public Node {
       // Render the next batch of phases in parallel (one per worker thread of the run).
       const int batch = std::clamp(tbb::this_task_arena::max_concurrency(), 1, n - next_);
       std::vector<std::shared_ptr<const Volume>> vols(batch);
-      tbb::parallel_for(0, batch, [&](int b) {
+      cathflow::sys::parallel_for(0, batch, [&](int b) {
         vols[b] = std::make_shared<const Volume>(phantom::render_phase(*model_, next_ + b));
       });
       ready_.assign(vols.begin(), vols.end());

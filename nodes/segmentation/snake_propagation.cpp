@@ -2,8 +2,6 @@
 // slices and phases (see snake_propagation.hpp for the rules).
 #include "nodes/segmentation/snake_propagation.hpp"
 
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -12,6 +10,8 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
+
+#include "core/sys/parallel.hpp"
 
 namespace cathflow::snake {
 
@@ -447,7 +447,7 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
         }
     std::mutex err_mu;
     std::string err;
-    tbb::parallel_for(0, static_cast<int>(slices.size()), [&](int si) {
+    cathflow::sys::parallel_for(0, static_cast<int>(slices.size()), [&](int si) {
       const int s = slices[si];
       try {
         std::vector<int> active;
@@ -527,7 +527,7 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
     std::string err;
     std::vector<double> vol(probes.size(), 0);
     std::vector<std::string> why(probes.size());
-    tbb::parallel_for(0, static_cast<int>(probes.size()), [&](int i) {
+    cathflow::sys::parallel_for(0, static_cast<int>(probes.size()), [&](int i) {
       const Probe& q = probes[i];
       const Cell& end = cells[q.p][q.s][q.l];
       const Cell& beyond = cells[q.p][q.b][q.l];
