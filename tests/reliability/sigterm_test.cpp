@@ -42,28 +42,12 @@ fs::path write_slow_graph(const fs::path& dir) {
   return g;
 }
 
-// True once the CLI's main thread blocks `sig` (it does so just before the run starts and turns
-// signals into a clean stop); before that a signal still has its default action. Under load the
-// start (loading every node library, validating) can take seconds, so the test waits for it.
-bool blocks_signal(int pid, int sig) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("SigBlk:", 0) == 0) {
-      const unsigned long long mask = std::stoull(line.substr(7), nullptr, 16);
-      return (mask >> (sig - 1)) & 1ULL;
-    }
-  return false;
-}
-
 void check_stopped_by(int sig) {
   const fs::path dir = temp_dir(sig == SIGTERM ? "reliability_sigterm" : "reliability_sigint");
   const fs::path g = write_slow_graph(dir);
   const fs::path out = dir / "out", report = dir / "report.json";
   Child c = start_cli({"run", g.string(), "--out", out.string(), "--report", report.string()});
-  for (int i = 0; i < 600 && !blocks_signal(c.pid, sig); ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  REQUIRE(blocks_signal(c.pid, sig));
+  REQUIRE(wait_until_blocks_signal(c.pid, sig));                // the run has started
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // well into the run
   const auto t0 = std::chrono::steady_clock::now();
   REQUIRE(::kill(c.pid, sig) == 0);

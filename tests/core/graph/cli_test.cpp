@@ -1,10 +1,14 @@
 // The `cathflow` command line: the malformed-graph corpus, list-nodes --json, run with --set,
 // --out and --report, dot, exit codes.
+#include <signal.h>
+
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
+#include "support/process.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow::test;
@@ -169,10 +173,11 @@ TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with 
           sink["messages_in"].get<std::uint64_t>());
 
   // SIGINT: clean stop, report written with status "stopped".
-  auto sig = run_command("timeout --preserve-status -s INT 1 " +
-                         shell_quote((binary_dir() / "bin/cathflow").string()) + " run " +
-                         shell_quote(graph.string()) + " --live --report " +
-                         shell_quote((dir / "s.json").string()));
+  Child c = start_cli({"run", graph.string(), "--live", "--report", (dir / "s.json").string()});
+  REQUIRE(wait_until_blocks_signal(c.pid, SIGINT));  // the run has started
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  REQUIRE(::kill(c.pid, SIGINT) == 0);
+  const ChildResult sig = wait_cli(c, 60);
   INFO(sig.output);
   REQUIRE(sig.exit_code == 0);
   rep = json::parse(read_text(dir / "s.json"));

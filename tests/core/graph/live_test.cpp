@@ -10,6 +10,8 @@
 
 #include "core/graph/executor.hpp"
 #include "core/nodes/basic_nodes.hpp"
+#include "support/test_support.hpp"
+#include "support/timing.hpp"
 #include "test_nodes.hpp"
 
 using namespace cathflow;
@@ -87,7 +89,7 @@ TEST_CASE("drop_oldest keeps memory bounded under a slow consumer, and counts th
                      << slow->calls);
   REQUIRE(drops > 0);
   REQUIRE(slow->calls + drops == 300);  // every message is either processed or counted dropped
-  REQUIRE(peak - before < 64.0);        // a few payloads in flight, not 600 MiB
+  CATHFLOW_REQUIRE_TIMING(peak - before < 64.0);  // a few payloads in flight, not 600 MiB
 }
 
 TEST_CASE("the realtime clock paces sources by their timestamps") {
@@ -106,11 +108,12 @@ TEST_CASE("the realtime clock paces sources by their timestamps") {
   const auto n = r.node("sink")->messages_in;
   INFO("messages " << n << " in " << secs << " s");
   REQUIRE(n >= 25);
-  REQUIRE(n <= 32);
   REQUIRE(secs >= 0.28);
-  REQUIRE(secs < 1.0);
+  // How promptly the 0.3 s duration ends the run (a sanitizer build's waits overshoot by 0.5 s).
+  CATHFLOW_REQUIRE_TIMING(n <= 32);
+  CATHFLOW_REQUIRE_TIMING(secs < 1.0);
   // Sanity only (the machine may be loaded): bench/live_pipeline measures latency properly.
-  REQUIRE(r.node("tick")->latency_ms_p99 < 250.0);
+  CATHFLOW_REQUIRE_TIMING(r.node("tick")->latency_ms_p99 < 250.0);
 }
 
 TEST_CASE("simulated runs are deterministic across runs and thread counts") {

@@ -15,6 +15,7 @@
 #include "nodes/devices/qrs_detector.hpp"
 #include "nodes/devices/wfdb.hpp"
 #include "support/test_support.hpp"
+#include "support/timing.hpp"
 
 using namespace cathflow;
 using namespace cathflow::devices;
@@ -107,8 +108,8 @@ TEST_CASE("record 100 through graphs/ecg_rpeaks.json: Se and P+ >= 99.5 %, laten
   CHECK(ours.sensitivity() >= 0.995);
   CHECK(ours.positive_predictivity() >= 0.995);
   CHECK(p95 <= 0.250);
-  CHECK(speed >= 1000);  // generous: the bench measures the detector itself
   for (const auto& p : peaks) CHECK(p.decision_s >= p.time_s);
+  CATHFLOW_REQUIRE_TIMING(speed >= 1000);  // generous: the bench measures the detector itself
 }
 
 TEST_CASE("record 100, lead V5 by index through --set on the command line") {

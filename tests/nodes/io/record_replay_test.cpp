@@ -1,9 +1,12 @@
 // io.Recorder and io.Replayer in graphs: a live simulated run recorded and replayed through the
 // same processing reproduces its outputs message for message; speed factor; looping; damaged
 // records skipped on replay; codec-less types and bad params refused with clear errors.
+#include <signal.h>
+
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <fstream>
+#include <thread>
 
 #include "core/graph/codec.hpp"
 #include "core/graph/executor.hpp"
@@ -11,7 +14,9 @@
 #include "core/types/image.hpp"
 #include "core/types/mesh.hpp"
 #include "nodes/io/session.hpp"
+#include "support/process.hpp"
 #include "support/test_support.hpp"
+#include "support/timing.hpp"
 
 using namespace cathflow;
 namespace fs = std::filesystem;
@@ -275,7 +280,7 @@ TEST_CASE("the replay speed factor rescales timestamps: 1 s at speed 4 plays in 
               static_cast<std::int64_t>(std::llround(static_cast<double>(i) * 50e6 / speed)));
     // Generous sanity bounds only (the machine is shared).
     REQUIRE(secs >= 0.95 / speed);
-    REQUIRE(secs < 1.0 / speed + 0.5);
+    CATHFLOW_REQUIRE_TIMING(secs < 1.0 / speed + 0.5);
   }
 }
 
@@ -415,11 +420,12 @@ TEST_CASE("cathflow run --live stopped by SIGINT leaves a complete session and i
     "nodes": [{"id": "src", "type": "core.Counter", "params": {"count": 1000000000, "batch": 64}},
               {"id": "rec", "type": "io.Recorder", "params": {"session": "session", "stream": "ints"}}],
     "links": [{"from": "src.out", "to": "rec.in"}]})";
-  const auto sig = test::run_command(
-      "timeout --preserve-status -s INT 0.7 " +
-      test::shell_quote((test::binary_dir() / "bin/cathflow").string()) + " run " +
-      test::shell_quote(graph.string()) + " --live --realtime --report " +
-      test::shell_quote((dir / "report.json").string()));
+  test::Child c = test::start_cli(
+      {"run", graph.string(), "--live", "--realtime", "--report", (dir / "report.json").string()});
+  REQUIRE(test::wait_until_blocks_signal(c.pid, SIGINT));  // the run has started
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  REQUIRE(::kill(c.pid, SIGINT) == 0);
+  const test::ChildResult sig = test::wait_cli(c, 60);
   INFO(sig.output);
   REQUIRE(sig.exit_code == 0);
   const json rep = json::parse(test::read_text(dir / "report.json"));
