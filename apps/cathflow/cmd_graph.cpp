@@ -390,19 +390,24 @@ int run(const RunArgs& a) {
     opts.on_progress = print_live_status;
   } else if (tty) {
     opts.on_progress = [](const std::vector<NodeReport>& rs) {
-      std::size_t done = 0, running = 0;
+      // A warning is sticky (the node may still be running): such nodes are counted apart.
+      std::size_t done = 0, running = 0, warned = 0;
       std::uint64_t msgs = 0;
       std::string active;
       for (const auto& r : rs) {
-        if (r.state == NodeState::Done || r.state == NodeState::Warning) ++done;
+        if (r.state == NodeState::Done) ++done;
+        if (r.state == NodeState::Warning) ++warned;
         if (r.state == NodeState::Running) {
           ++running;
           if (active.size() < 40) active += (active.empty() ? "" : ",") + r.id;
         }
         msgs += r.messages_out;
       }
-      std::fprintf(stderr, "\r[cathflow] %zu/%zu nodes done, %zu running (%s), %llu messages   ",
-                   done, rs.size(), running, active.c_str(), static_cast<unsigned long long>(msgs));
+      std::string w;
+      if (warned) w = ", " + std::to_string(warned) + " with warnings";
+      std::fprintf(stderr, "\r[cathflow] %zu/%zu nodes done%s, %zu running (%s), %llu messages   ",
+                   done, rs.size(), w.c_str(), running, active.c_str(),
+                   static_cast<unsigned long long>(msgs));
       std::fflush(stderr);
     };
   }
