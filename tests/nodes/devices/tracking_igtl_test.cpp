@@ -204,9 +204,9 @@ TEST_CASE("tracking over OpenIGTLink: a realtime live run through the executor, 
   Graph g;
   // A long timeout: this test is about a realtime run and its stop (timeouts are tested above),
   // so no "tracking lost" pose may join the ten however slowly the stop comes (sanitizers).
-  g.add_node("track", "devices.TrackingStream",
-             json{{"source", "openigtlink"}, {"host", "localhost"}, {"port", port},
-                  {"timeout_s", 30.0}});
+  g.add_node(
+      "track", "devices.TrackingStream",
+      json{{"source", "openigtlink"}, {"host", "localhost"}, {"port", port}, {"timeout_s", 30.0}});
   g.add_node("sink", "core.Sink", json{{"write", false}});
   g.add_link("track.poses", "sink.in");
   RunOptions o;
