@@ -1,25 +1,24 @@
 #!/usr/bin/env bash
 # Installs the packages, builds everything and runs every test (the README's test command), then
 # the reliability stages. CI (.ci/run, a fresh clone on 2 cores, no ccache) runs the default ones.
-# Stages (CATHFLOW_CI_STAGES, default "release fuzz"; the sanitizer stages are opt-in because each
-# adds 8-13 minutes on 2 cores and CI must stay well under 30 — figures in docs/developer-guide.md):
+# Stages (CATHFLOW_CI_STAGES, default "release fuzz"; .ci/sanitizers, CI's second job, runs
+# "asan-full tsan": the sanitizer builds take about as long again and .ci/run must stay well under
+# 30 minutes — figures in docs/developer-guide.md):
 #   release    Release build in build/, the whole test suite.
 #   fuzz       the libFuzzer targets of tests/fuzz, 60 s each, two at a time (scripts/fuzz.sh).
-#   asan       (opt-in) ASan + UBSan (gcc, -O1 -g1; no benches, examples or editor) in build-asan/
-#              with the node folders io, devices and registration: the core, io, devices and
-#              registration tests (every other test links every node folder: asan-full).
-#              Suppressions: scripts/lsan.supp (third-party leaks; none needed so far),
-#              scripts/ubsan.supp (one entry: TBB's header). Left out here: the three tests that
-#              SIGINT a CLI run after a fixed 0.7-1 s (an ASan binary can take longer than that to
-#              start) and the drop_oldest RSS bound (ASan's quarantine keeps freed memory).
-#   asan-full  (opt-in) the same over the WHOLE suite in build-asan-full/: every node folder,
-#              every test, the OpenGL ones under Xvfb (Mesa uninstrumented; add its leaks, if any,
-#              to lsan.supp with a reason).
-#   tsan       (opt-in) ThreadSanitizer (gcc, RelWithDebInfo) in build-tsan-ci/ (core + io +
-#              devices): the executor (batch and live), live-run, stop, on_error, frame-ring and
-#              record/replay tests. libtbb is not instrumented: the executor annotates its
-#              hand-offs to TBB (core/graph/executor.cpp, TSan builds only) and scripts/tsan.supp
-#              holds only TBB-internal entries, each justified (see there for what still reports).
+#   asan-full  ASan + UBSan (gcc, -O1 -g1; no benches) in build-asan-full/: every node folder, the
+#              editor and the examples, the WHOLE suite (the OpenGL ones under Xvfb; Mesa is not
+#              instrumented). Suppressions: scripts/lsan.supp and scripts/ubsan.supp, third-party
+#              code only. Speed and memory bounds are only reported there (CATHFLOW_REQUIRE_TIMING
+#              in tests/support/timing.hpp); everything else is checked as in release.
+#   asan       the same for a quick look: node folders io, devices and registration, their tests
+#              and core's.
+#   tsan       ThreadSanitizer (gcc, RelWithDebInfo) in build-tsan-ci/ (core + io + devices +
+#              registration): the executor (batch and live), live-run, stop, on_error, frame-ring,
+#              live cardiac phase and record/replay tests. libtbb is not instrumented: in TSan
+#              builds its memory entry points use the intercepted malloc
+#              (core/sys/tsan_tbb_memory.cpp), the executor and sys::parallel_for annotate the
+#              hand-offs to TBB, and scripts/tsan.supp holds only TBB-internal entries.
 # Every stage runs even when an earlier one failed; the exit status is non-zero when the build,
 # the format check or any test of any stage failed. Each stage's time is printed at the end.
 # Env: CATHFLOW_TEST_JOBS (ctest jobs, 2), CATHFLOW_CI_STAGES, CATHFLOW_FUZZ_SECONDS (60),
@@ -67,35 +66,31 @@ asan_env=(
   "OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0"
 )
 sanitizer_flags=(-DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -g1 -DNDEBUG"
-  "-DCMAKE_C_FLAGS_RELEASE=-O1 -g1 -DNDEBUG" -DCATHFLOW_BUILD_BENCH=OFF
-  -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF)
+  "-DCMAKE_C_FLAGS_RELEASE=-O1 -g1 -DNDEBUG" -DCATHFLOW_BUILD_BENCH=OFF)
 
-# Timing-bound tests that say nothing under ASan (see the header); they run in the release stage.
-asan_excluded='SIGINT|drop_oldest keeps memory bounded'
 if has asan; then
   t=$(date +%s)
   run "asan configure" cmake -S . -B build-asan -G Ninja "${sanitizer_flags[@]}" \
     -DCATHFLOW_SANITIZE=address "-DCATHFLOW_NODE_FOLDERS=io;devices;registration" \
-    -DCATHFLOW_BUILD_RENDER=OFF
+    -DCATHFLOW_BUILD_RENDER=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF
   run "asan build" cmake --build build-asan -j "${CATHFLOW_JOBS:-$(nproc)}" --target cathflow \
     core_graph_tests nodes_io_tests nodes_devices_tests nodes_registration_tests
   stage_done "asan build (core, io, devices, registration)" "$t"
   t=$(date +%s)
   run "asan tests" env "${asan_env[@]}" ctest --test-dir build-asan --output-on-failure \
-    -j "$jobs" --timeout 1800 -L 'core_graph|nodes_io|nodes_devices|nodes_registration' \
-    -E "$asan_excluded"
+    -j "$jobs" --timeout 1800 -L 'core_graph|nodes_io|nodes_devices|nodes_registration'
   stage_done "asan tests" "$t"
 fi
 
 if has asan-full; then
   t=$(date +%s)
   run "asan-full configure" cmake -S . -B build-asan-full -G Ninja "${sanitizer_flags[@]}" \
-    -DCATHFLOW_SANITIZE=address
+    -DCATHFLOW_SANITIZE=address -DCATHFLOW_BUILD_EXAMPLES=ON -DCATHFLOW_BUILD_EDITOR=ON
   run "asan-full build" cmake --build build-asan-full -j "${CATHFLOW_JOBS:-$(nproc)}"
   stage_done "asan-full build" "$t"
   t=$(date +%s)
   run "asan-full tests" env "${asan_env[@]}" ctest --test-dir build-asan-full \
-    --output-on-failure -j "$jobs" --timeout 3600 -E "$asan_excluded"
+    --output-on-failure -j "$jobs" --timeout 3600
   stage_done "asan-full tests" "$t"
 fi
 
@@ -103,7 +98,8 @@ tsan_tests='live|Live|stop|on_error|diamond|chain|fan-out|drop_oldest|realtime|s
 if has tsan; then
   t=$(date +%s)
   run "tsan configure" cmake -S . -B build-tsan-ci -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCATHFLOW_SANITIZE=thread "-DCATHFLOW_NODE_FOLDERS=io;devices" -DCATHFLOW_BUILD_RENDER=OFF \
+    -DCATHFLOW_SANITIZE=thread "-DCATHFLOW_NODE_FOLDERS=io;devices;registration" \
+    -DCATHFLOW_BUILD_RENDER=OFF \
     -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF
   run "tsan build" cmake --build build-tsan-ci -j "${CATHFLOW_JOBS:-$(nproc)}" \
     --target cathflow core_graph_tests nodes_devices_tests nodes_io_tests
