@@ -378,10 +378,15 @@ struct NodeRt {
   }
   // Running while it works; a node that warned stays Warning for the rest of the run, as its
   // message does (warn() below), so the editor's badge and the CLI show a stalled device.
+  // Warning is sticky and Error final: a firing that started before the failure stopped the run
+  // (a parallel node's other call, a source's next step) must not turn Error back into Running.
   void set_running() {
-    const int s = state.load(std::memory_order_relaxed);
-    if (s != static_cast<int>(NodeState::Running) && s != static_cast<int>(NodeState::Warning))
-      state.store(static_cast<int>(NodeState::Running), std::memory_order_relaxed);
+    int s = state.load(std::memory_order_relaxed);
+    while (s != static_cast<int>(NodeState::Running) && s != static_cast<int>(NodeState::Warning) &&
+           s != static_cast<int>(NodeState::Error))
+      if (state.compare_exchange_weak(s, static_cast<int>(NodeState::Running),
+                                      std::memory_order_relaxed))
+        break;
   }
   std::atomic<int> state{static_cast<int>(NodeState::Idle)};
   std::atomic<double> progress{0};
@@ -471,6 +476,7 @@ struct Executor::Impl {
       const std::uint64_t run = ++n.consecutive_errors;
       if (!n.decl->is_source || run < kMaxConsecutiveErrors) {
         std::lock_guard lock(n.msg_mutex);
+        if (n.failed) return false;  // already failed (a source's errors in a row): stays so
         n.message =
             std::to_string(total) + " error(s) skipped (on_error = skip); last" +
             (trigger && !trigger->empty() ? " on message seq " + std::to_string(trigger->seq)
@@ -581,6 +587,7 @@ class ContextImpl final : public Context {
 
   void warn(std::string message) override {
     std::lock_guard lock(n_.msg_mutex);
+    if (n_.failed) return;  // the error stays the node's message and state
     n_.message = std::move(message);
     n_.warned = true;
     n_.state.store(static_cast<int>(NodeState::Warning), std::memory_order_relaxed);

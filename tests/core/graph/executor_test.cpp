@@ -145,6 +145,23 @@ TEST_CASE("fan-out shares the payload: the same pointer reaches every branch") {
   for (auto& r : b) REQUIRE(by_seq.at(r.seq) == r.payload);
 }
 
+TEST_CASE("a node's failure is final: a warning from its other call after it keeps state Error") {
+  // Both calls of the parallel node run at once: one throws, the other warns 100 ms later.
+  Graph g;
+  g.add_node("src", "core.Counter", json{{"count", 2}, {"batch", 2}});
+  g.add_node("f", "test.FailThenWarn");
+  g.add_link("src.out", "f.in");
+  RunOptions o;
+  o.threads = 2;
+  Executor ex(g, o);
+  const RunResult r = ex.run();
+  REQUIRE(r.status == RunStatus::Error);
+  REQUIRE(r.failed_node == "f");
+  REQUIRE(r.message == "node 'f' failed: boom at value 0 (overlapping)");
+  REQUIRE(r.node("f")->state == NodeState::Error);
+  REQUIRE(r.node("f")->message == "boom at value 0 (overlapping)");
+}
+
 TEST_CASE("a throwing node ends in error, names itself, and the run stops cleanly") {
   for (int threads : {1, 2}) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);

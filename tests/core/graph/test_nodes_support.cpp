@@ -9,6 +9,7 @@
 #include <random>
 #include <set>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 #include "test_nodes.hpp"
@@ -64,6 +65,43 @@ class Thrower final : public Node {
   std::int64_t at_ = 5, every_ = 0;
 };
 CATHFLOW_REGISTER_NODE(Thrower);
+
+// Two overlapping calls: value 0 throws once value 1's call has started; value 1's call warns
+// after the failure. (The node's final state must stay Error, with the error's message.)
+class FailThenWarn final : public Node {
+ public:
+  static NodeDecl declare() {
+    return NodeDecl("test.FailThenWarn", "Value 0 throws; value 1 warns after that failure.")
+        .input("in", "Int", "numbers")
+        .param(ParamDecl::integer("unused", 0, "no parameter is needed").range(0, 1))
+        .parallel();
+  }
+  void configure(const Params&) override {
+    second_started = false;
+    thrown = false;
+  }
+  void process(Context& ctx) override {
+    const auto v = *ctx.in<std::int64_t>("in");
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    if (v == 0) {
+      while (!second_started && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      const bool overlapped = second_started;
+      thrown = true;
+      throw std::runtime_error(std::string("boom at value 0 ") +
+                               (overlapped ? "(overlapping)" : "(alone)"));
+    }
+    if (v == 1) {
+      second_started = true;
+      while (!thrown && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the failure is recorded
+      ctx.warn("a warning after the failure");
+    }
+  }
+  static inline std::atomic<bool> second_started{false}, thrown{false};
+};
+CATHFLOW_REGISTER_NODE(FailThenWarn);
 
 // Emits 1 when its optional input has a link in the graph, else 0 (Context::is_connected).
 class ConnectedProbe final : public Node {
