@@ -16,13 +16,16 @@
 #include <GLFW/glfw3.h>
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl3.h>
+#include <dlfcn.h>
 #include <imgui.h>
 #include <imgui_internal.h>
 #include <imgui_stdlib.h>
+#include <link.h>
 #include <stb_image_write.h>
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <fstream>
 #include <iostream>
@@ -179,6 +182,19 @@ void App::set_status(std::string s) {
   if (script_) std::cout << "status: " << status_ << std::endl;
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+// AddressSanitizer builds only. libGL dlopen()s Mesa's DRI driver (swrast_dri.so under Xvfb) and
+// dlclose()s it in glfwTerminate(); the blocks the driver keeps in its own globals then lose their
+// last reference and LeakSanitizer reports them at exit, with frames it cannot name (the module
+// is gone). One more reference to each loaded DRI driver keeps it mapped to the end, as any
+// library linked at start-up stays: its globals are roots again and our own leaks still report.
+static int keep_dri_driver(dl_phdr_info* info, size_t, void*) {
+  if (info->dlpi_name && std::strstr(info->dlpi_name, "_dri.so"))
+    dlopen(info->dlpi_name, RTLD_NOW | RTLD_NOLOAD);  // never closed
+  return 0;
+}
+#endif
+
 bool App::init_window() {
   glfwSetErrorCallback([](int code, const char* msg) {
     std::cerr << "cathflow-editor: GLFW error " << code << ": " << msg << "\n";
@@ -198,6 +214,9 @@ bool App::init_window() {
     return false;
   }
   glfwMakeContextCurrent(window_);
+#if defined(__SANITIZE_ADDRESS__)
+  dl_iterate_phdr(keep_dri_driver, nullptr);
+#endif
   glfwSwapInterval(options_.vsync ? 1 : 0);
   IMGUI_CHECKVERSION();
   ImGui::CreateContext();
