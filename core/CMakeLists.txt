@@ -10,6 +10,17 @@ target_include_directories(cathflow_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cathflow>)
 target_link_libraries(cathflow_core PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE cathflow::warnings)
+# An installed sanitizer build needs the sanitizer's runtime in every program that links it
+# (ASan must come first in the library list): the package passes the flags on.
+if(CATHFLOW_SANITIZE STREQUAL "address")
+  set(_cathflow_san -fsanitize=address,undefined)
+elseif(CATHFLOW_SANITIZE STREQUAL "thread")
+  set(_cathflow_san -fsanitize=thread)
+endif()
+if(_cathflow_san)
+  target_compile_options(cathflow_core INTERFACE $<INSTALL_INTERFACE:${_cathflow_san}>)
+  target_link_options(cathflow_core INTERFACE $<INSTALL_INTERFACE:${_cathflow_san}>)
+endif()
 install(TARGETS cathflow_core EXPORT cathflowTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/cathflow/core
