@@ -62,7 +62,9 @@ TEST_CASE("drop_oldest keeps memory bounded under a slow consumer, and counts th
   // 300 payloads of 2 MiB (600 MiB in all) arrive at once at a consumer that needs 2 ms each.
   Graph g;
   g.add_node("frames", "test.Flood", json{{"count", 300}, {"bytes", 2 << 20}});
-  g.add_node("slow", "test.SlowSerial", json{{"ms", 2.0}});
+  // Sanitizers slow the producer down (2 MiB allocations) more than the sleeping consumer: slower
+  // still there, so that the consumer still falls behind and messages are dropped.
+  g.add_node("slow", "test.SlowSerial", json{{"ms", test::kSanitizerBuild ? 20.0 : 2.0}});
   auto& l = g.add_link("frames.out", "slow.in");
   l.policy = "drop_oldest";
   l.capacity = 2;
