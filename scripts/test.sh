@@ -105,12 +105,14 @@ if has tsan; then
     --target cathflow core_graph_tests nodes_devices_tests nodes_io_tests
   stage_done "tsan build" "$t"
   t=$(date +%s)
-  # The executor (batch and live), the live-run and CLI-stop tests, the frame ring (cross-process
-  # seqlock), live cardiac phase and record/replay.
-  run "tsan tests" env \
-    "TSAN_OPTIONS=suppressions=$root/scripts/tsan.supp:halt_on_error=1:second_deadlock_stack=1" \
-    ctest --test-dir build-tsan-ci --output-on-failure -j "$jobs" --timeout 1800 \
-    -R "$tsan_tests" -L 'core_graph|nodes_devices|nodes_io'
+  # Every core test (the executor, batch and live; the CLI's run, stop and signals), and the live
+  # tests of io and devices: frame ring (cross-process seqlock), live cardiac phase, tracking,
+  # record/replay.
+  tsan_env="TSAN_OPTIONS=suppressions=$root/scripts/tsan.supp:halt_on_error=1:second_deadlock_stack=1"
+  run "tsan tests (core)" env "$tsan_env" ctest --test-dir build-tsan-ci --output-on-failure \
+    -j "$jobs" --timeout 1800 -L core_graph
+  run "tsan tests (io, devices)" env "$tsan_env" ctest --test-dir build-tsan-ci \
+    --output-on-failure -j "$jobs" --timeout 1800 -R "$tsan_tests" -L 'nodes_devices|nodes_io'
   stage_done "tsan tests" "$t"
 fi
 

@@ -1,7 +1,5 @@
 // Node types used only by the core tests: a thrower, a set collector, a shuffled set source, a
 // queue+latest join, and a node with enum and vec3 params.
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
@@ -12,6 +10,7 @@
 #include <string>
 #include <thread>
 
+#include "core/sys/parallel.hpp"
 #include "test_nodes.hpp"
 
 namespace cathflow::test {
@@ -198,7 +197,7 @@ class ParallelSource final : public Node {
   }
   bool generate(Context& ctx) override {
     std::mutex m;
-    tbb::parallel_for(0, 32, [&](int) {
+    cathflow::sys::parallel_for(0, 32, [&](int) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
       std::lock_guard l(m);
       ids_.insert(std::this_thread::get_id());
