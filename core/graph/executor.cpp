@@ -132,18 +132,12 @@ struct Bundle {
 // builds.
 using sys::tsan_acquire;
 using sys::tsan_release;
-#if defined(CATHFLOW_TSAN)
 char tsan_flow_done;  // the sync object of "a firing ended" -> "wait_for_all() returned"
-#endif
 inline void tsan_flow_release() {
-#if defined(CATHFLOW_TSAN)
   tsan_release(&tsan_flow_done);
-#endif
 }
 inline void tsan_flow_acquire() {
-#if defined(CATHFLOW_TSAN)
   tsan_acquire(&tsan_flow_done);
-#endif
 }
 
 // TBB's task storage is fresh memory to TSan: core/sys/tsan_tbb_memory.cpp.
@@ -376,10 +370,9 @@ struct NodeRt {
       r = std::max(r, slots[i].max_ns.load(std::memory_order_relaxed));
     return r;
   }
-  // Running while it works; a node that warned stays Warning for the rest of the run, as its
-  // message does (warn() below), so the editor's badge and the CLI show a stalled device.
-  // Warning is sticky and Error final: a firing that started before the failure stopped the run
-  // (a parallel node's other call, a source's next step) must not turn Error back into Running.
+  // Running while it works. Warning is sticky (as its message, warn() below), so the editor's
+  // badge and the CLI show a stalled device; Error is final: a firing that started before the
+  // failure stopped the run (a parallel node's other call) must not turn it back into Running.
   void set_running() {
     int s = state.load(std::memory_order_relaxed);
     while (s != static_cast<int>(NodeState::Running) && s != static_cast<int>(NodeState::Warning) &&

@@ -12,7 +12,9 @@
 // memory to it. TBB's scheduling is unchanged; only where its small blocks come from.
 //
 // Nothing here is compiled into other builds.
-#if defined(__SANITIZE_THREAD__)
+#include "core/sys/tsan.hpp"
+
+#if defined(CATHFLOW_TSAN)
 
 #include <oneapi/tbb/cache_aligned_allocator.h>
 #include <oneapi/tbb/detail/_small_object_pool.h>
@@ -87,4 +89,4 @@ void __TBB_EXPORTED_FUNC deallocate_memory(void* p) {
 
 }  // namespace tbb::detail::r1
 
-#endif  // __SANITIZE_THREAD__
+#endif  // CATHFLOW_TSAN
