@@ -53,7 +53,8 @@ endif()
 
 add_subdirectory(core)
 # Node folders; each defines cathflow::nodes_<folder>.
-set(CATHFLOW_NODE_FOLDERS "io;segmentation;meshing;registration;devices;render;report" CACHE STRING
+set(CATHFLOW_ALL_NODE_FOLDERS "io;segmentation;meshing;registration;devices;render;report")
+set(CATHFLOW_NODE_FOLDERS "${CATHFLOW_ALL_NODE_FOLDERS}" CACHE STRING
   "node folders to build (all by default; a subset speeds up work on one folder)")
 foreach(folder ${CATHFLOW_NODE_FOLDERS})
   if(folder STREQUAL "render" AND NOT CATHFLOW_BUILD_RENDER)
@@ -63,6 +64,19 @@ foreach(folder ${CATHFLOW_NODE_FOLDERS})
     add_subdirectory(nodes/${folder})
   endif()
 endforeach()
+
+# The editor, the benchmarks and the tests of the saved graphs, the CLI tools and reliability need
+# every node folder; a subset build (CATHFLOW_NODE_FOLDERS) leaves them out and says so.
+set(CATHFLOW_HAVE_ALL_NODES TRUE)
+foreach(folder ${CATHFLOW_ALL_NODE_FOLDERS})
+  if(NOT TARGET cathflow_nodes_${folder})
+    set(CATHFLOW_HAVE_ALL_NODES FALSE)
+  endif()
+endforeach()
+if(NOT CATHFLOW_HAVE_ALL_NODES)
+  message(STATUS "cathflow: node folders '${CATHFLOW_NODE_FOLDERS}' (a subset): no editor, "
+    "benchmarks or whole-pipeline tests")
+endif()
 
 # Every node library, linked so that their registrations run.
 add_library(cathflow_nodes_all INTERFACE)
@@ -74,7 +88,7 @@ target_link_libraries(cathflow_nodes_all INTERFACE cathflow::core ${_node_libs})
 install(TARGETS cathflow_nodes_all EXPORT cathflowTargets)
 
 add_subdirectory(apps)
-if(CATHFLOW_BUILD_EDITOR AND EXISTS ${PROJECT_SOURCE_DIR}/editor/CMakeLists.txt)
+if(CATHFLOW_BUILD_EDITOR AND CATHFLOW_HAVE_ALL_NODES AND EXISTS ${PROJECT_SOURCE_DIR}/editor/CMakeLists.txt)
   add_subdirectory(editor)
 endif()
 
@@ -91,7 +105,7 @@ if(CATHFLOW_BUILD_EXAMPLES)
   endif()
   add_subdirectory(examples)
 endif()
-if(CATHFLOW_BUILD_BENCH)
+if(CATHFLOW_BUILD_BENCH AND CATHFLOW_HAVE_ALL_NODES)
   add_subdirectory(bench)
 endif()
 

@@ -10,6 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
+source scripts/options.sh  # every option stated; the fuzz targets need every node folder
 secs=${1:-60}
 shift || true
 all=(graph calibration wfdb frame_ring session dicom)
@@ -21,7 +22,8 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -
 cmake -S . -B "$bdir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 "${launcher[@]}" \
   -DCATHFLOW_BUILD_FUZZ=ON -DCATHFLOW_BUILD_TESTS=OFF -DCATHFLOW_BUILD_EDITOR=OFF \
-  -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF >/dev/null
+  -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_SANITIZE= \
+  -DCATHFLOW_BUILD_RENDER=ON "-DCATHFLOW_NODE_FOLDERS=$all_node_folders" >/dev/null
 cmake --build "$bdir" -j "${CATHFLOW_JOBS:-$(nproc)}" --target fuzzers
 shared=$root/../shared/data
 # Each target in its own function; CATHFLOW_FUZZ_PARALLEL (default: the number of cores) run at

@@ -6,7 +6,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
-./scripts/build.sh -DCATHFLOW_BUILD_TESTS=OFF -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF
+# The programs and the editor (no tests, benchmarks or examples), in build/ like the test command:
+# build.sh states every option, so whichever of the two scripts runs next configures build/ for
+# itself (test.sh turns the tests back on; nothing is left to the cache).
+./scripts/build.sh -DCATHFLOW_BUILD_TESTS=OFF -DCATHFLOW_BUILD_BENCH=OFF \
+  -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=ON
 graph=${CATHFLOW_MAIN_GRAPH:-graphs/procedure.json}
 out=${CATHFLOW_OUT:-out/main-job}
 mkdir -p "$out"

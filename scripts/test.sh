@@ -1,10 +1,17 @@
 #!/usr/bin/env bash
 # Installs the packages, builds everything and runs every test (the README's test command), then
 # the reliability stages. CI (.ci/run, a fresh clone on 2 cores, no ccache) runs the default ones.
-# Stages (CATHFLOW_CI_STAGES, default "release fuzz"; .ci/sanitizers, CI's second job, runs
+# Every ctest call runs with --no-tests=error and its count is checked: a stage that ran fewer
+# tests than its floor in scripts/expected-tests.txt fails (each stage prints "ran N tests").
+# Every build folder is configured with all the options it depends on (scripts/options.sh), so
+# the result never depends on what another script (main-job.sh) left in a CMake cache.
+# Stages (CATHFLOW_CI_STAGES, default "release readme fuzz"; .ci/sanitizers, CI's second job, runs
 # "asan-full tsan": the sanitizer builds take about as long again and .ci/run must stay well under
 # 30 minutes — figures in docs/developer-guide.md):
 #   release    Release build in build/, the whole test suite.
+#   readme     the README's two commands in the README's order in a temporary clone of HEAD
+#              (scripts/check-readme-order.sh: core and io only, the main job cut to a tiny graph), and
+#              the test stage there must run as many tests as build/ has for the same folders.
 #   fuzz       the libFuzzer targets of tests/fuzz, 60 s each, two at a time (scripts/fuzz.sh).
 #   asan-full  ASan + UBSan (gcc, -O1 -g1; no benches) in build-asan-full/: every node folder, the
 #              editor and the examples, the WHOLE suite (the OpenGL ones under Xvfb; Mesa is not
@@ -26,7 +33,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-stages=${CATHFLOW_CI_STAGES:-release fuzz}
+source scripts/options.sh
+stages=${CATHFLOW_CI_STAGES:-release readme fuzz}
 failed=()
 jobs=${CATHFLOW_TEST_JOBS:-2}
 t_start=$(date +%s)
@@ -42,6 +50,52 @@ run() {
   fi
 }
 has() { [[ " $stages " == *" $1 "* ]]; }
+# The least number of tests a stage must run (scripts/expected-tests.txt; for a full build only).
+floor() {
+  local f
+  f=$(awk -v s="$1" '$1 == s { print $2 }' scripts/expected-tests.txt)
+  echo "${f:-1}"
+}
+counts=()
+# ctest_stage NAME FLOOR [env VAR=... ...] -- CTEST_ARGS...: runs ctest (no tests = error), prints
+# and checks how many tests ran.
+ctest_stage() {
+  local name=$1 min=$2
+  shift 2
+  local envs=()
+  while [ "$1" != "--" ]; do envs+=("$1"); shift; done
+  shift
+  local log
+  log=$(mktemp)
+  local rc=0
+  env "${envs[@]}" ctest --no-tests=error "$@" 2>&1 | tee "$log" || rc=$?
+  local n
+  n=$(sed -n 's/.* tests\{0,1\} failed out of \([0-9][0-9]*\).*/\1/p' "$log" | tail -1)
+  rm -f "$log"
+  n=${n:-0}
+  counts+=("$name: $n tests (floor $min)")
+  echo "== test.sh: stage '$name' ran $n tests (at least $min expected)"
+  if [ "$n" -lt "$min" ]; then
+    echo "== test.sh: stage '$name' ran $n tests, fewer than the $min expected (scripts/expected-tests.txt)"
+    return 1
+  fi
+  return "$rc"
+}
+# The fuzz stage: every target of scripts/fuzz.sh must have run.
+fuzz_stage() {
+  local log rc=0 n min
+  log=$(mktemp)
+  ./scripts/fuzz.sh "${CATHFLOW_FUZZ_SECONDS:-60}" 2>&1 | tee "$log" || rc=$?
+  n=$(grep -c '^== fuzz .* for [0-9]*s' "$log" || true)
+  rm -f "$log"
+  min=$(floor fuzz)
+  counts+=("fuzz: $n targets (floor $min)")
+  echo "== test.sh: stage 'fuzz' ran $n targets (at least $min expected)"
+  [ "$n" -ge "$min" ] || { echo "== test.sh: stage 'fuzz' ran fewer targets than expected"; return 1; }
+  return "$rc"
+}
+# The floor of a stage whose build has every node folder; 1 for a subset build.
+full_floor() { if all_nodes; then floor "$1"; else echo 1; fi; }
 
 t=$(date +%s)
 ./scripts/install-deps.sh
@@ -51,8 +105,15 @@ stage_done "deps+format" "$t"
 if has release; then
   t=$(date +%s)
   run "release build" ./scripts/build.sh
-  run "release tests" ctest --test-dir build --output-on-failure -j "$jobs" --timeout 900
+  run "release tests" ctest_stage release "$(full_floor release)" -- --test-dir build \
+    --output-on-failure -j "$jobs" --timeout 900
   stage_done "release build+tests" "$t"
+fi
+
+if has readme; then
+  t=$(date +%s)
+  run "readme order" ./scripts/check-readme-order.sh
+  stage_done "readme order (temporary clone, core + io)" "$t"
 fi
 
 # Sanitizer runtime options. ASan: leaks on, stop at the first report; UBSan: stop at the first
@@ -66,7 +127,8 @@ asan_env=(
   "OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0"
 )
 sanitizer_flags=(-DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -g1 -DNDEBUG"
-  "-DCMAKE_C_FLAGS_RELEASE=-O1 -g1 -DNDEBUG" -DCATHFLOW_BUILD_BENCH=OFF)
+  "-DCMAKE_C_FLAGS_RELEASE=-O1 -g1 -DNDEBUG" -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_TESTS=ON
+  -DCATHFLOW_BUILD_FUZZ=OFF)
 
 if has asan; then
   t=$(date +%s)
@@ -77,20 +139,22 @@ if has asan; then
     core_graph_tests nodes_io_tests nodes_devices_tests nodes_registration_tests
   stage_done "asan build (core, io, devices, registration)" "$t"
   t=$(date +%s)
-  run "asan tests" env "${asan_env[@]}" ctest --test-dir build-asan --output-on-failure \
-    -j "$jobs" --timeout 1800 -L 'core_graph|nodes_io|nodes_devices|nodes_registration'
+  run "asan tests" ctest_stage asan "$(floor asan)" "${asan_env[@]}" -- --test-dir build-asan \
+    --output-on-failure -j "$jobs" --timeout 1800 \
+    -L 'core_graph|nodes_io|nodes_devices|nodes_registration'
   stage_done "asan tests" "$t"
 fi
 
 if has asan-full; then
   t=$(date +%s)
   run "asan-full configure" cmake -S . -B build-asan-full -G Ninja "${sanitizer_flags[@]}" \
-    -DCATHFLOW_SANITIZE=address -DCATHFLOW_BUILD_EXAMPLES=ON -DCATHFLOW_BUILD_EDITOR=ON
+    -DCATHFLOW_SANITIZE=address -DCATHFLOW_BUILD_EXAMPLES=ON -DCATHFLOW_BUILD_EDITOR=ON \
+    -DCATHFLOW_BUILD_RENDER=ON "-DCATHFLOW_NODE_FOLDERS=$node_folders"
   run "asan-full build" cmake --build build-asan-full -j "${CATHFLOW_JOBS:-$(nproc)}"
   stage_done "asan-full build" "$t"
   t=$(date +%s)
-  run "asan-full tests" env "${asan_env[@]}" ctest --test-dir build-asan-full \
-    --output-on-failure -j "$jobs" --timeout 3600
+  run "asan-full tests" ctest_stage asan-full "$(full_floor asan-full)" "${asan_env[@]}" -- \
+    --test-dir build-asan-full --output-on-failure -j "$jobs" --timeout 3600
   stage_done "asan-full tests" "$t"
 fi
 
@@ -99,7 +163,7 @@ if has tsan; then
   t=$(date +%s)
   run "tsan configure" cmake -S . -B build-tsan-ci -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCATHFLOW_SANITIZE=thread "-DCATHFLOW_NODE_FOLDERS=io;devices;registration" \
-    -DCATHFLOW_BUILD_RENDER=OFF \
+    -DCATHFLOW_BUILD_RENDER=OFF -DCATHFLOW_BUILD_TESTS=ON -DCATHFLOW_BUILD_FUZZ=OFF \
     -DCATHFLOW_BUILD_BENCH=OFF -DCATHFLOW_BUILD_EXAMPLES=OFF -DCATHFLOW_BUILD_EDITOR=OFF
   run "tsan build" cmake --build build-tsan-ci -j "${CATHFLOW_JOBS:-$(nproc)}" \
     --target cathflow core_graph_tests nodes_devices_tests nodes_io_tests
@@ -109,19 +173,24 @@ if has tsan; then
   # tests of io and devices: frame ring (cross-process seqlock), live cardiac phase, tracking,
   # record/replay.
   tsan_env="TSAN_OPTIONS=suppressions=$root/scripts/tsan.supp:halt_on_error=1:second_deadlock_stack=1"
-  run "tsan tests (core)" env "$tsan_env" ctest --test-dir build-tsan-ci --output-on-failure \
-    -j "$jobs" --timeout 1800 -L core_graph
-  run "tsan tests (io, devices)" env "$tsan_env" ctest --test-dir build-tsan-ci \
-    --output-on-failure -j "$jobs" --timeout 1800 -R "$tsan_tests" -L 'nodes_devices|nodes_io'
+  run "tsan tests (core)" ctest_stage tsan-core "$(floor tsan-core)" "$tsan_env" -- \
+    --test-dir build-tsan-ci --output-on-failure -j "$jobs" --timeout 1800 -L core_graph
+  run "tsan tests (io, devices)" ctest_stage tsan-live "$(floor tsan-live)" "$tsan_env" -- \
+    --test-dir build-tsan-ci --output-on-failure -j "$jobs" --timeout 1800 -R "$tsan_tests" \
+    -L 'nodes_devices|nodes_io'
   stage_done "tsan tests" "$t"
 fi
 
 if has fuzz; then
   t=$(date +%s)
-  run "fuzz" ./scripts/fuzz.sh "${CATHFLOW_FUZZ_SECONDS:-60}"
+  run "fuzz" fuzz_stage
   stage_done "fuzz (build + 6 targets)" "$t"
 fi
 
+if [ ${#counts[@]} -gt 0 ]; then
+  echo "== test.sh test counts:"
+  printf '   %s\n' "${counts[@]}"
+fi
 echo "== test.sh stage times:"
 printf '   %s\n' "${timing[@]}"
 echo "   total: $(( $(date +%s) - t_start )) s"

@@ -38,6 +38,9 @@ foreach(folder io segmentation meshing registration devices render report)
 endforeach()
 # Tests of the saved graphs, the CLI tools and the editor: tests/<folder>/*_test.cpp.
 foreach(extra graphs apps editor reliability)
+  if(NOT CATHFLOW_HAVE_ALL_NODES)
+    continue()  # a subset of node folders (CATHFLOW_NODE_FOLDERS): these need every node type
+  endif()
   if(extra STREQUAL "editor" AND NOT TARGET cathflow-editor)
     continue()  # CATHFLOW_BUILD_EDITOR=OFF
   endif()
