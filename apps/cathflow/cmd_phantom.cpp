@@ -26,6 +26,11 @@ struct PhantomCliOptions {
   std::uint64_t seed = 1;
   double heart_rate = 70;
   bool quiet = false;
+  // Realism: the preset, then per-feature overrides (empty / negative: the preset's value).
+  std::string realism = "simple";
+  std::string outflow_tract, left_atrium, rv_wrap, papillary, extra_structure, thorax,
+      partial_volume;
+  double coil_shading = -1, flow_voids = -1, slice_shift_mm = -1, hrv = -1;
 };
 
 bool parse_spacing(const std::string& s, Vec3& out, std::string& why) {
@@ -68,6 +73,21 @@ int run_phantom(const PhantomCliOptions& c) {
   o.snr = c.snr;
   o.seed = c.seed;
   o.heart_rate_bpm = c.heart_rate;
+  o.apply_preset(c.realism);
+  auto flag = [](const std::string& v, bool& f) {
+    if (!v.empty()) f = v == "on";
+  };
+  flag(c.outflow_tract, o.outflow_tract);
+  flag(c.left_atrium, o.left_atrium);
+  flag(c.rv_wrap, o.rv_wrap);
+  flag(c.papillary, o.papillary);
+  flag(c.extra_structure, o.extra_structure);
+  flag(c.thorax, o.thorax);
+  flag(c.partial_volume, o.partial_volume);
+  for (auto [v, f] :
+       {std::pair{c.coil_shading, &o.coil_shading}, std::pair{c.flow_voids, &o.flow_voids},
+        std::pair{c.slice_shift_mm, &o.slice_shift_mm}, std::pair{c.hrv, &o.hrv}})
+    if (v >= 0) *f = v;
   std::string why;
   if (!parse_spacing(c.spacing, o.spacing, why)) {
     std::cerr << "cathflow phantom: --spacing '" << c.spacing << "': " << why << "\n";
@@ -107,6 +127,9 @@ int run_phantom(const PhantomCliOptions& c) {
       std::printf("wrote %s: LV EDV %.2f ml, ESV %.2f ml (phase %d, %.0f ms), EF %.1f %%\n",
                   r.truth_file.string().c_str(), edv, esv, es, model->trigger_time_ms(es),
                   100 * (edv - esv) / edv);
+      if (!o.is_simple())
+        std::printf("realism %s: truth.json holds the cavity masks, slice shifts, trigger times\n",
+                    o.realism.c_str());
     }
     return 0;
   } catch (const std::exception& e) {
@@ -134,6 +157,33 @@ Action setup_phantom(CLI::App& app) {
   cmd->add_option("--seed", o->seed, "random seed");
   cmd->add_option("--heart-rate", o->heart_rate, "heart rate in bpm (20..250)");
   cmd->add_flag("--quiet", o->quiet, "print nothing on success");
+  cmd->add_option("--realism", o->realism,
+                  "simple (the plain phantom) or patient (the anatomy and artefacts of real "
+                  "short-axis cine MRI; each can be set with the options below)")
+      ->check(CLI::IsMember({"simple", "patient"}));
+  const auto on_off = CLI::IsMember({"on", "off"});
+  cmd->add_option("--outflow-tract", o->outflow_tract, "on|off: LV outflow tract + aortic root")
+      ->check(on_off);
+  cmd->add_option("--left-atrium", o->left_atrium, "on|off: LA beyond the mitral valve plane")
+      ->check(on_off);
+  cmd->add_option("--rv-wrap", o->rv_wrap, "on|off: RV wrapping the septum, thin basal septum")
+      ->check(on_off);
+  cmd->add_option("--papillary", o->papillary, "on|off: papillary muscles and trabeculae")
+      ->check(on_off);
+  cmd->add_option("--extra-structure", o->extra_structure, "on|off: bright stomach near the apex")
+      ->check(on_off);
+  cmd->add_option("--thorax", o->thorax, "on|off: lungs and subcutaneous fat")->check(on_off);
+  cmd->add_option("--partial-volume", o->partial_volume,
+                  "on|off: partial volume across the slab (on in both presets)")
+      ->check(on_off);
+  cmd->add_option("--coil-shading", o->coil_shading,
+                  "coil shading amplitude 0..0.9 (patient 0.3 = +-30 %)");
+  cmd->add_option("--flow-voids", o->flow_voids,
+                  "systolic LVOT flow-void depth 0..1 (patient 0.7)");
+  cmd->add_option("--slice-shift", o->slice_shift_mm,
+                  "per-slice in-plane shift, each component uniform in +-MM (patient 4)");
+  cmd->add_option("--hrv", o->hrv,
+                  "heart-rate variability between breath-holds: relative SD of RR (patient 0.04)");
   return {cmd, [o] { return run_phantom(*o); }};
 }
 CATHFLOW_CLI_COMMAND(setup_phantom);

@@ -8,6 +8,8 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
+#include <vector>
 
 #include "core/phantom/phantom_model.hpp"
 #include "core/types/volume.hpp"
@@ -28,9 +30,28 @@ std::vector<float> lv_blood_fraction(const HeartModel& model, int phase);
 /// The smooth multiplicative intensity inhomogeneity at a patient point (1 = none).
 double inhomogeneity(const PhantomOptions& o, const Vec3& p);
 
+/// The LV cavity truth of one phase's images: 1 where the voxel is at least half LV cavity (the
+/// cavity as HeartModel::in_lv_cavity defines it, papillary muscles included), from the same
+/// supersampling as the image. `image`: the voxel truth of the image as written (each slice at its
+/// own state and in-plane shift); `corrected`: the same with every slice shift removed.
+struct CavityMasks {
+  std::vector<std::uint8_t> image, corrected;
+};
+
 /// Renders one phase: geometry from the model, CineInfo filled (phase, trigger time, RR interval,
 /// number of images, heart rate, HFS, modality MR, manufacturer "cathflow", a series UID).
-Volume render_phase(const HeartModel& model, int phase);
+/// With `masks` (realistic phantoms), also fills the phase's cavity masks.
+Volume render_phase(const HeartModel& model, int phase, CavityMasks* masks = nullptr);
+
+/// The cavity masks of a phase without the image (any phantom; the simple one has no shifts, so
+/// both masks are equal).
+CavityMasks lv_cavity_masks(const HeartModel& model, int phase);
+
+/// Run-length code of a mask for truth.json: per slice a flat array [start, length, start,
+/// length, ...] of the runs of 1s, start = j * nx + i within the slice (x fastest).
+nlohmann::ordered_json mask_to_rle(const std::vector<std::uint8_t>& mask, const VolumeGeometry& g);
+/// Inverse of mask_to_rle; throws std::invalid_argument naming what is wrong.
+std::vector<std::uint8_t> mask_from_rle(const nlohmann::ordered_json& rle, const VolumeGeometry& g);
 
 /// Largest value render_phase produces (the 12-bit DICOM range).
 inline constexpr int kPhantomMaxValue = 4095;

@@ -331,18 +331,67 @@ void PhantomOptions::validate() const {
   if (!(snr > 0) || !std::isfinite(snr)) bad("snr", "a positive number", num(snr));
   if (!(heart_rate_bpm >= 20 && heart_rate_bpm <= 250))
     bad("heart_rate_bpm", "20..250", num(heart_rate_bpm));
+  if (realism != "simple" && realism != "patient")
+    bad("realism", "'simple' or 'patient'", "'" + realism + "'");
+  if (!(coil_shading >= 0 && coil_shading <= 0.9)) bad("coil_shading", "0..0.9", num(coil_shading));
+  if (!(flow_voids >= 0 && flow_voids <= 1)) bad("flow_voids", "0..1", num(flow_voids));
+  if (!(slice_shift_mm >= 0 && slice_shift_mm <= 20))
+    bad("slice_shift_mm", "0..20 mm", num(slice_shift_mm));
+  if (!(hrv >= 0 && hrv <= 0.1)) bad("hrv", "0..0.1 (relative SD of the RR interval)", num(hrv));
+}
+
+PhantomOptions PhantomOptions::preset(const std::string& realism) {
+  PhantomOptions o;
+  o.apply_preset(realism);
+  return o;
+}
+
+void PhantomOptions::apply_preset(const std::string& r) {
+  if (r != "simple" && r != "patient")
+    throw std::invalid_argument(
+        "phantom option 'realism': expected 'simple' or 'patient', found '" + r + "'");
+  const bool on = r == "patient";
+  realism = r;
+  outflow_tract = left_atrium = rv_wrap = papillary = extra_structure = thorax = on;
+  coil_shading = on ? 0.3 : 0.0;
+  flow_voids = on ? 0.7 : 0.0;
+  slice_shift_mm = on ? 4.0 : 0.0;
+  hrv = on ? 0.04 : 0.0;
+  partial_volume = true;
+}
+
+bool PhantomOptions::is_simple() const {
+  return !outflow_tract && !left_atrium && !rv_wrap && !papillary && !extra_structure && !thorax &&
+         coil_shading == 0 && flow_voids == 0 && slice_shift_mm == 0 && hrv == 0 && partial_volume;
 }
 
 ojson PhantomOptions::to_json() const {
-  return ojson{{"phases", phases},
-               {"slices", slices},
-               {"matrix", matrix},
-               {"spacing", vec_json(spacing)},
-               {"oblique", oblique},
-               {"contrast", contrast},
-               {"snr", snr},
-               {"seed", seed},
-               {"heart_rate_bpm", heart_rate_bpm}};
+  ojson j{{"phases", phases},
+          {"slices", slices},
+          {"matrix", matrix},
+          {"spacing", vec_json(spacing)},
+          {"oblique", oblique},
+          {"contrast", contrast},
+          {"snr", snr},
+          {"seed", seed},
+          {"heart_rate_bpm", heart_rate_bpm}};
+  // The realism fields are written only when the phantom is not the simple one, so the simple
+  // phantom's truth.json and DICOM UIDs (derived from this JSON) stay exactly as they were.
+  if (realism != "simple" || !is_simple()) {
+    j["realism"] = realism;
+    j["outflow_tract"] = outflow_tract;
+    j["left_atrium"] = left_atrium;
+    j["rv_wrap"] = rv_wrap;
+    j["papillary"] = papillary;
+    j["extra_structure"] = extra_structure;
+    j["thorax"] = thorax;
+    j["coil_shading"] = coil_shading;
+    j["flow_voids"] = flow_voids;
+    j["slice_shift_mm"] = slice_shift_mm;
+    j["hrv"] = hrv;
+    j["partial_volume"] = partial_volume;
+  }
+  return j;
 }
 
 PhantomOptions PhantomOptions::from_json(const ojson& j) {
@@ -366,6 +415,33 @@ PhantomOptions PhantomOptions::from_json(const ojson& j) {
     throw std::invalid_argument("phantom truth: options.seed: expected an integer");
   o.seed = s.get<std::uint64_t>();
   o.heart_rate_bpm = num_field(j, "heart_rate_bpm", w);
+  // Realism fields are optional (absent = simple).
+  if (j.contains("realism")) {
+    if (!j["realism"].is_string())
+      throw std::invalid_argument("phantom truth: options.realism: expected a string");
+    o.realism = j["realism"].get<std::string>();
+  }
+  auto flag = [&](const char* key, bool& v) {
+    if (!j.contains(key)) return;
+    if (!j[key].is_boolean())
+      throw std::invalid_argument(std::string("phantom truth: options.") + key +
+                                  ": expected a boolean");
+    v = j[key].get<bool>();
+  };
+  auto real = [&](const char* key, double& v) {
+    if (j.contains(key)) v = num_field(j, key, w);
+  };
+  flag("outflow_tract", o.outflow_tract);
+  flag("left_atrium", o.left_atrium);
+  flag("rv_wrap", o.rv_wrap);
+  flag("papillary", o.papillary);
+  flag("extra_structure", o.extra_structure);
+  flag("thorax", o.thorax);
+  real("coil_shading", o.coil_shading);
+  real("flow_voids", o.flow_voids);
+  real("slice_shift_mm", o.slice_shift_mm);
+  real("hrv", o.hrv);
+  flag("partial_volume", o.partial_volume);
   o.validate();
   return o;
 }
@@ -425,41 +501,50 @@ HeartModel::HeartModel(PhantomOptions o) : opt_(std::move(o)) {
   build_geometry();
   const double rr = nominal_interval_ms();
   for (int p = 0; p < opt_.phases; ++p) {
-    PhaseShape s;
+    PhaseShape s = make_shape(static_cast<double>(p) / opt_.phases);
     s.index = p;
-    s.cycle_fraction = static_cast<double>(p) / opt_.phases;
     s.trigger_time_ms = rr * s.cycle_fraction;
-    const double v = lv_volume_curve_ml(s.cycle_fraction);
-    const double f = (kEdvMl - v) / (kEdvMl - kEsvMl);  // contraction 0 (ED) .. 1 (ES)
-    const double c = kLongSemiAxisEd * (1 - kLongShortening * f);
-    s.base_z = kBaseEd * (1 - kBaseDescent * f);
-    // Radial semi-axes from the exact truncated-ellipsoid volume: V = pi a b g(c, h).
-    const double h = s.base_z - c;
-    const double g = (h + c) - (h * h * h + c * c * c) / (3 * c * c);
-    const double a = std::sqrt(v * 1000.0 / (kPi * kAspectBA * g));
-    s.lv_blood = Ellipsoid{{0, 0, c}, {a, kAspectBA * a, c}};
-    s.lv_volume_ml = truncated_ellipsoid_volume_mm3(s.lv_blood, s.base_z) / 1000.0;
-    // Wall thickness t so that the myocardium keeps its volume (bisection, monotone in t).
-    const double target = (v + kMyocardiumMl) * 1000.0;
-    double lo = 0, hi = 60;
-    for (int it = 0; it < 200; ++it) {
-      const double t = 0.5 * (lo + hi);
-      const Ellipsoid outer{{0, 0, c}, {a + t, kAspectBA * a + t, c + t}};
-      (truncated_ellipsoid_volume_mm3(outer, s.base_z) < target ? lo : hi) = t;
-    }
-    const double t = 0.5 * (lo + hi);
-    s.lv_outer = Ellipsoid{{0, 0, c}, {a + t, kAspectBA * a + t, c + t}};
-    s.lv_myocardium_ml =
-        truncated_ellipsoid_volume_mm3(s.lv_outer, s.base_z) / 1000.0 - s.lv_volume_ml;
-    // RV: an ellipsoid hugging the septum on the +x side; shortens and narrows in systole.
-    const double ar = 40.0 * (1 - 0.32 * f), br = 58.0 * (1 - 0.10 * f);
-    const double cr = (c - 4.0);
-    const double xr = s.lv_outer.semi_axes.x * 0.45;
-    s.rv_blood = Ellipsoid{{xr, 0, c + 6.0}, {ar, br, cr}};
-    s.rv_outer = Ellipsoid{s.rv_blood.centre, {ar + kRvWall, br + kRvWall, cr + kRvWall}};
     s.rv_volume_ml = rv_volume_mm3(s) / 1000.0;
     phases_.push_back(s);
   }
+  if (!opt_.is_simple()) build_realism();
+}
+
+PhaseShape HeartModel::make_shape(double cycle_fraction) const {
+  PhaseShape s;
+  s.cycle_fraction = cycle_fraction;
+  const double v = lv_volume_curve_ml(s.cycle_fraction);
+  const double f = (kEdvMl - v) / (kEdvMl - kEsvMl);  // contraction 0 (ED) .. 1 (ES)
+  const double c = kLongSemiAxisEd * (1 - kLongShortening * f);
+  s.base_z = kBaseEd * (1 - kBaseDescent * f);
+  // Radial semi-axes from the exact truncated-ellipsoid volume: V = pi a b g(c, h).
+  const double h = s.base_z - c;
+  const double g = (h + c) - (h * h * h + c * c * c) / (3 * c * c);
+  const double a = std::sqrt(v * 1000.0 / (kPi * kAspectBA * g));
+  s.lv_blood = Ellipsoid{{0, 0, c}, {a, kAspectBA * a, c}};
+  s.lv_volume_ml = truncated_ellipsoid_volume_mm3(s.lv_blood, s.base_z) / 1000.0;
+  // Wall thickness t so that the myocardium keeps its volume (bisection, monotone in t).
+  const double target = (v + kMyocardiumMl) * 1000.0;
+  double lo = 0, hi = 60;
+  for (int it = 0; it < 200; ++it) {
+    const double t = 0.5 * (lo + hi);
+    const Ellipsoid outer{{0, 0, c}, {a + t, kAspectBA * a + t, c + t}};
+    (truncated_ellipsoid_volume_mm3(outer, s.base_z) < target ? lo : hi) = t;
+  }
+  const double t = 0.5 * (lo + hi);
+  s.lv_outer = Ellipsoid{{0, 0, c}, {a + t, kAspectBA * a + t, c + t}};
+  s.lv_myocardium_ml =
+      truncated_ellipsoid_volume_mm3(s.lv_outer, s.base_z) / 1000.0 - s.lv_volume_ml;
+  // RV: an ellipsoid hugging the septum on the +x side; shortens and narrows in systole.
+  const double ar = 40.0 * (1 - 0.32 * f), br = 58.0 * (1 - 0.10 * f);
+  const double cr = (c - 4.0);
+  const double xr = s.lv_outer.semi_axes.x * 0.45;
+  s.rv_blood = Ellipsoid{{xr, 0, c + 6.0}, {ar, br, cr}};
+  s.rv_outer = Ellipsoid{s.rv_blood.centre, {ar + kRvWall, br + kRvWall, cr + kRvWall}};
+  s.contraction = f;
+  s.lv_wall_mm = t;
+  if (!opt_.is_simple()) add_realism(s);
+  return s;
 }
 
 void HeartModel::build_geometry() {
@@ -535,6 +620,7 @@ bool HeartModel::in_body(const Vec3& p) const {
 Tissue HeartModel::tissue(int phase, const Vec3& p) const {
   const PhaseShape& s = at(phase);
   const Vec3 q = to_heart(p);
+  if (!opt_.is_simple()) return tissue_at(s, q, p);
   if (q.z <= s.base_z) {
     if (s.lv_outer.level(q) <= 1)
       return s.lv_blood.level(q) <= 1 ? Tissue::LvBlood : Tissue::LvWall;
@@ -545,18 +631,21 @@ Tissue HeartModel::tissue(int phase, const Vec3& p) const {
 }
 
 bool HeartModel::in_lv_blood(int phase, const Vec3& p) const {
+  if (!opt_.is_simple()) return in_lv_cavity(phase, p) && !in_papillary(phase, p);
   const PhaseShape& s = at(phase);
   const Vec3 q = to_heart(p);
   return q.z <= s.base_z && s.lv_blood.level(q) <= 1;
 }
 
 bool HeartModel::in_lv_wall(int phase, const Vec3& p) const {
+  if (!opt_.is_simple()) return tissue(phase, p) == Tissue::LvWall;
   const PhaseShape& s = at(phase);
   const Vec3 q = to_heart(p);
   return q.z <= s.base_z && s.lv_outer.level(q) <= 1 && s.lv_blood.level(q) > 1;
 }
 
 bool HeartModel::in_rv_blood(int phase, const Vec3& p) const {
+  if (!opt_.is_simple()) return tissue(phase, p) == Tissue::RvBlood;
   const PhaseShape& s = at(phase);
   const Vec3 q = to_heart(p);
   return q.z <= s.base_z && s.rv_blood.level(q) <= 1 && s.lv_outer.level(q) > 1;
@@ -617,6 +706,453 @@ double HeartModel::lv_blood_signed_distance(int phase, const Vec3& p) const {
   return in_lv_blood(phase, p) ? -d : d;
 }
 
+// ---- Realism (issue 31): anatomy and per-slice acquisition of the "patient" phantom ----------
+
+namespace {
+
+// Anatomy constants of the patient phantom (heart frame, mm).
+constexpr double kAoRadius = 9.5;      // aortic annulus / root lumen radius
+constexpr double kAoWall = 2.0;        // aortic wall thickness
+constexpr double kAoLeaflet = 1.5;     // closed aortic valve thickness (along the axis)
+constexpr double kAoTop = 55.0;        // the root ends this far along the axis
+constexpr double kMitralValve = 2.0;   // mitral valve plane thickness above base_z
+constexpr double kLaWall = 2.0;        // LA wall thickness
+constexpr double kSeptumBase = 2.2;    // septal thickness reached at the base plane (rv_wrap)
+constexpr double kSeptumStart = 0.45;  // septal thinning starts at this fraction of base_z
+const Vec3 kStomachCentre{-27.0, 38.0, -16.0};  // left of and below the apex
+const Vec3 kStomachSemi{30.0, 24.0, 21.0};
+
+std::uint64_t mix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+// Deterministic uniform numbers in [0, 1) from (seed, stream, index): portable across libraries.
+double uniform01(std::uint64_t seed, std::uint64_t stream, std::uint64_t i) {
+  return static_cast<double>(mix64(mix64(seed * 0x100000001B3ull + stream) + i) >> 11) * 0x1.0p-53;
+}
+double normal01(std::uint64_t seed, std::uint64_t stream, std::uint64_t i) {
+  const double u1 = std::max(uniform01(seed, stream, 2 * i), 1e-300);
+  const double u2 = uniform01(seed, stream, 2 * i + 1);
+  return std::sqrt(-2 * std::log(u1)) * std::cos(2 * kPi * u2);
+}
+
+double dist_to_segment(const Vec3& q, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double t = std::clamp(dot(q - a, ab) / dot(ab, ab), 0.0, 1.0);
+  return norm(q - (a + ab * t));
+}
+
+// Septal thickness at height z (rv_wrap): the LV wall thickness t up to kSeptumStart * base, then
+// thinning smoothly to kSeptumBase at the base plane.
+double septum_at(const PhaseShape& s, double z) {
+  const double z0 = kSeptumStart * s.base_z;
+  if (z <= z0) return s.lv_wall_mm;
+  return s.lv_wall_mm + (s.septum_base_mm - s.lv_wall_mm) * ramp((z - z0) / (s.base_z - z0));
+}
+
+bool papillary_at(const PhaseShape& s, const Vec3& q) {
+  for (const auto& c : s.papillary)
+    if (dist_to_segment(q, c.a, c.b) <= c.r) return true;
+  if (s.trabecula_depth_mm > 0 && q.z < 0.7 * s.base_z) {
+    const Ellipsoid& e = s.lv_blood;
+    const double w = (q.z - e.centre.z) / e.semi_axes.z, f2 = 1 - w * w;
+    if (f2 <= 0) return false;
+    const double f = std::sqrt(f2), ra = e.semi_axes.x * f, rb = e.semi_axes.y * f;
+    const double u = q.x / ra, v = q.y / rb, rho = std::sqrt(u * u + v * v);
+    const double depth = (1 - rho) * 0.5 * (ra + rb);
+    if (depth < 0 || depth >= s.trabecula_depth_mm) return false;
+    const double th = std::atan2(v, u);
+    if (std::cos(th) > 0.3) return false;  // the septal side is smooth
+    const double pattern = std::sin(9 * th + 0.21 * q.z) + std::sin(5 * th - 0.13 * q.z + 1.3);
+    return pattern > 0.7 + 0.6 * depth / s.trabecula_depth_mm;  // strands taper inwards
+  }
+  return false;
+}
+
+// Area of the part x <= delta of the unit disc.
+double unit_disc_segment(double delta) {
+  if (delta >= 1) return kPi;
+  if (delta <= -1) return 0;
+  return kPi - std::acos(delta) + delta * std::sqrt(1 - delta * delta);
+}
+
+// Point of the LV blood-pool section at angle th, relative radius rho, height z.
+Vec3 lv_section_point(const Ellipsoid& e, double th, double rho, double z) {
+  const double w = (z - e.centre.z) / e.semi_axes.z, f = std::sqrt(std::max(0.0, 1 - w * w));
+  return {rho * e.semi_axes.x * f * std::cos(th), rho * e.semi_axes.y * f * std::sin(th), z};
+}
+
+}  // namespace
+
+void HeartModel::add_realism(PhaseShape& s) const {
+  const double f = s.contraction, frac = s.cycle_fraction;
+  if (opt_.outflow_tract) {
+    s.ao_dir = normalized(Vec3{0.45, -0.15, 0.88});
+    s.ao_radius = kAoRadius;
+    s.ao_base = {7.0, -1.0, s.base_z};
+    const double cos_t = s.ao_dir.z, sin_t = std::sqrt(1 - cos_t * cos_t);
+    // The valve plane lies 2.5 mm above the base plane at its lowest rim point, so the two planes
+    // never meet inside the tube (which keeps the LVOT volume pi r^2 ao_valve_s exact).
+    s.ao_valve_s = (kAoRadius * sin_t + 2.5) / cos_t;
+    s.ao_top_s = kAoTop;
+    s.aortic_valve_open = frac > 0.03 && frac < kEsFraction - 0.02;  // ejection
+    s.lvot_volume_ml = kPi * kAoRadius * kAoRadius * s.ao_valve_s / 1000.0;
+    s.lv_volume_ml += s.lvot_volume_ml;
+    if (opt_.flow_voids > 0 && frac > 0 && frac < kEsFraction) {
+      const double e = std::sin(kPi * frac / kEsFraction);
+      s.flow_void = opt_.flow_voids * e * e;
+    }
+  }
+  if (opt_.left_atrium) {
+    const double grow = 1 + 0.10 * f;  // the atrium fills while the ventricle ejects
+    s.la_blood = Ellipsoid{{-8.0, -6.0, s.base_z + 12.0}, Vec3{30.0, 27.0, 26.0} * grow};
+    s.la_outer =
+        Ellipsoid{s.la_blood.centre, s.la_blood.semi_axes + Vec3{kLaWall, kLaWall, kLaWall}};
+    s.has_la = true;
+  }
+  if (opt_.rv_wrap) s.septum_base_mm = kSeptumBase;
+  if (opt_.papillary) {
+    const double r = 4.0 * (1 + 0.3 * f);  // thicker in systole
+    for (double deg : {140.0, 235.0}) {
+      const double th = deg * kPi / 180;
+      s.papillary.push_back({lv_section_point(s.lv_blood, th, 1.05, 0.28 * s.base_z),
+                             lv_section_point(s.lv_blood, th, 0.55, 0.60 * s.base_z), r});
+    }
+    s.trabecula_depth_mm = 2.5 + 1.5 * f;
+  }
+}
+
+void HeartModel::build_realism() {
+  const int ns = opt_.slices, np = opt_.phases;
+  const double rr = nominal_interval_ms();
+  slice_shift_.assign(ns, {0.0, 0.0});
+  slice_rr_.assign(ns, rr);
+  for (int k = 0; k < ns; ++k) {
+    if (opt_.slice_shift_mm > 0)
+      for (int c = 0; c < 2; ++c)
+        slice_shift_[k][c] =
+            opt_.slice_shift_mm * (2 * uniform01(opt_.seed, 0x5111F7, 2 * k + c) - 1);
+    if (opt_.hrv > 0)
+      slice_rr_[k] = rr * (1 + opt_.hrv * std::clamp(normal01(opt_.seed, 0x4A7E, k), -2.5, 2.5));
+  }
+  if (opt_.hrv > 0) {
+    // Retrospective gating divides each breath-hold's own RR interval into `phases` trigger
+    // times. Systole lasts as long in every beat; diastole takes up the difference.
+    const double ts = kEsFraction * rr;
+    slice_shapes_.resize(static_cast<std::size_t>(np) * ns);
+    for (int p = 0; p < np; ++p)
+      for (int k = 0; k < ns; ++k) {
+        const double t = p * slice_rr_[k] / np;
+        const double frac =
+            t <= ts ? t / rr : kEsFraction + (1 - kEsFraction) * (t - ts) / (slice_rr_[k] - ts);
+        PhaseShape s = make_shape(std::min(frac, std::nextafter(1.0, 0.0)));
+        s.index = p;
+        s.trigger_time_ms = t;
+        slice_shapes_[static_cast<std::size_t>(p) * ns + k] = s;
+      }
+  }
+  // Receive coil: a field fixed to the scanner, its gradient direction drawn from the seed.
+  const double phi = 2 * kPi * uniform01(opt_.seed, 0xC011, 0);
+  coil_dir_ = normalized(Vec3{std::cos(phi), std::sin(phi), 0.25});
+  coil_centre_ = geom_.to_patient(
+      {0.5 * (geom_.size[0] - 1), 0.5 * (geom_.size[1] - 1), 0.5 * (geom_.size[2] - 1)});
+}
+
+double HeartModel::coil_field(const Vec3& p) const {
+  if (opt_.coil_shading <= 0) return 1.0;
+  const Vec3 d = p - coil_centre_;
+  const Vec3 c1 = coil_centre_ + normalized(cross(coil_dir_, Vec3{0, 0, 1})) * 60.0;
+  const double g =
+      0.75 * std::tanh(dot(d, coil_dir_) / 110.0) + 0.25 * std::cos(norm(p - c1) / 55.0);
+  return 1 + opt_.coil_shading * g;
+}
+
+Tissue HeartModel::tissue_at(const PhaseShape& s, const Vec3& q, const Vec3& ps) const {
+  if (q.z <= s.base_z) {
+    if (s.lv_blood.level(q) <= 1) return papillary_at(s, q) ? Tissue::Papillary : Tissue::LvBlood;
+    const double lo = s.lv_outer.level(q);
+    if (s.rv_blood.level(q) <= 1) {
+      if (s.septum_base_mm > 0) {
+        const double t = septum_at(s, q.z);
+        const Ellipsoid sep{s.lv_blood.centre, s.lv_blood.semi_axes + Vec3{t, t, t}};
+        if (sep.level(q) > 1) return Tissue::RvBlood;
+      } else if (lo > 1) {
+        return Tissue::RvBlood;
+      }
+    }
+    if (lo <= 1) return Tissue::LvWall;
+    if (s.rv_outer.level(q) <= 1) return Tissue::RvWall;
+  } else {
+    if (s.ao_radius > 0) {
+      const Vec3 v = q - s.ao_base;
+      const double sa = dot(v, s.ao_dir);
+      if (sa <= s.ao_top_s) {
+        const double d2 = dot(v, v) - sa * sa;
+        if (d2 <= s.ao_radius * s.ao_radius) {
+          if (sa <= s.ao_valve_s) return Tissue::LvBlood;  // LVOT: LV cavity
+          if (!s.aortic_valve_open && sa <= s.ao_valve_s + kAoLeaflet) return Tissue::Valve;
+          return Tissue::AortaBlood;
+        }
+        const double ro = s.ao_radius + kAoWall;
+        if (d2 <= ro * ro) return Tissue::VesselWall;
+      }
+    }
+    if (s.has_la) {
+      if (q.z <= s.base_z + kMitralValve) {
+        const Ellipsoid& e = s.lv_blood;
+        const double w = (s.base_z - e.centre.z) / e.semi_axes.z, f = std::sqrt(1 - w * w);
+        const double u = q.x / (e.semi_axes.x * f), v = q.y / (e.semi_axes.y * f);
+        if (u * u + v * v <= 1) return Tissue::Valve;
+      }
+      if (q.z > s.base_z + kMitralValve) {
+        if (s.la_blood.level(q) <= 1) return Tissue::LaBlood;
+        if (s.la_outer.level(q) <= 1) return Tissue::VesselWall;
+      }
+    }
+  }
+  if (opt_.extra_structure && Ellipsoid{kStomachCentre, kStomachSemi}.level(q) <= 1)
+    return Tissue::Extra;
+  if (!in_body(ps)) return Tissue::Air;
+  if (opt_.thorax) {
+    // Static (scanner frame): lungs either side of the heart, fat under the skin.
+    const Vec3 c = heart_to_patient_.transform_point({0, 0, 30}) + Vec3{-35, 45, 0};
+    const double x = (ps.x - c.x) / 165.0, y = (ps.y - c.y) / 120.0;
+    if (x * x + y * y > 0.86) return Tissue::Fat;
+    const Ellipsoid right{c + Vec3{-72, 8, 40}, {58, 82, 150}};
+    const Ellipsoid left{c + Vec3{92, 22, 40}, {48, 70, 150}};
+    if (right.level(ps) <= 1 || left.level(ps) <= 1) return Tissue::Lung;
+  }
+  return Tissue::Body;
+}
+
+bool HeartModel::in_lv_cavity(int phase, const Vec3& p) const {
+  const PhaseShape& s = at(phase);
+  const Vec3 q = to_heart(p);
+  if (q.z <= s.base_z) return s.lv_blood.level(q) <= 1;
+  if (s.ao_radius <= 0) return false;
+  const Vec3 v = q - s.ao_base;
+  const double sa = dot(v, s.ao_dir);
+  return sa <= s.ao_valve_s && dot(v, v) - sa * sa <= s.ao_radius * s.ao_radius;
+}
+
+bool HeartModel::in_papillary(int phase, const Vec3& p) const {
+  const PhaseShape& s = at(phase);
+  const Vec3 q = to_heart(p);
+  return q.z <= s.base_z && s.lv_blood.level(q) <= 1 && papillary_at(s, q);
+}
+
+bool HeartModel::in_la(int phase, const Vec3& p) const {
+  return !opt_.is_simple() && tissue(phase, p) == Tissue::LaBlood;
+}
+bool HeartModel::in_aorta(int phase, const Vec3& p) const {
+  return !opt_.is_simple() && tissue(phase, p) == Tissue::AortaBlood;
+}
+bool HeartModel::in_extra(const Vec3& p) const {
+  return opt_.extra_structure && Ellipsoid{kStomachCentre, kStomachSemi}.level(to_heart(p)) <= 1;
+}
+
+const PhaseShape& HeartModel::slice_shape(int phase, int slice) const {
+  const PhaseShape& s = at(phase);
+  if (slice < 0 || slice >= opt_.slices)
+    throw std::out_of_range("phantom: slice " + std::to_string(slice) + " out of range 0.." +
+                            std::to_string(opt_.slices - 1));
+  if (slice_shapes_.empty()) return s;
+  return slice_shapes_[static_cast<std::size_t>(phase) * opt_.slices + slice];
+}
+
+std::array<double, 2> HeartModel::slice_shift_mm(int slice) const {
+  if (slice < 0 || slice >= opt_.slices)
+    throw std::out_of_range("phantom: slice " + std::to_string(slice) + " out of range");
+  return slice_shift_.empty() ? std::array<double, 2>{0.0, 0.0} : slice_shift_[slice];
+}
+
+Vec3 HeartModel::slice_shift_vector(int slice) const {
+  const auto sh = slice_shift_mm(slice);
+  const Mat4& A = geom_.index_to_patient;
+  const Vec3 row = normalized(A.transform_vector({1, 0, 0}));
+  const Vec3 col = normalized(A.transform_vector({0, 1, 0}));
+  return row * sh[0] + col * sh[1];
+}
+
+double HeartModel::slice_rr_ms(int slice) const {
+  if (slice < 0 || slice >= opt_.slices)
+    throw std::out_of_range("phantom: slice " + std::to_string(slice) + " out of range");
+  return slice_rr_.empty() ? nominal_interval_ms() : slice_rr_[slice];
+}
+
+double HeartModel::slice_trigger_time_ms(int phase, int slice) const {
+  return slice_shape(phase, slice).trigger_time_ms;
+}
+
+Tissue HeartModel::image_tissue(int phase, int slice, const Vec3& p) const {
+  if (opt_.is_simple()) return tissue(phase, p);
+  return tissue_at(slice_shape(phase, slice), to_heart(p - slice_shift_vector(slice)), p);
+}
+
+bool HeartModel::in_lv_cavity_image(int phase, int slice, const Vec3& p) const {
+  const Tissue t = image_tissue(phase, slice, p);
+  return t == Tissue::LvBlood || t == Tissue::Papillary;
+}
+
+double HeartModel::cavity_area_mm2(const PhaseShape& s, double z) {
+  double area = 0;
+  const Ellipsoid& e = s.lv_blood;
+  if (z <= s.base_z) {
+    const double w = (z - e.centre.z) / e.semi_axes.z;
+    if (w > -1 && w < 1) area += kPi * e.semi_axes.x * e.semi_axes.y * (1 - w * w);
+  } else if (s.ao_radius > 0) {
+    // The tube's section in the plane is an ellipse (semi-axes r / cos(tilt), r), cut by the
+    // valve plane along a line: map it to the unit disc, where the cut is a chord.
+    const double ct = s.ao_dir.z, st = std::sqrt(std::max(0.0, 1 - ct * ct));
+    const double sz = (z - s.ao_base.z) / ct;  // axial coordinate of the axis point at z
+    const double r = s.ao_radius;
+    if (st < 1e-12) return sz <= s.ao_valve_s ? kPi * r * r : 0.0;
+    const double delta = (s.ao_valve_s - sz) * ct / (r * st);
+    area += r * r / ct * unit_disc_segment(delta);
+  }
+  return area;
+}
+
+double HeartModel::slice_z(int slice) const {
+  return to_heart(geom_.to_patient({0, 0, double(slice)})).z;
+}
+
+double HeartModel::lv_volume_in_slabs_ml(int phase) const {
+  static const double gx[8] = {-0.9602898564975363, -0.7966664774136267, -0.5255324099163290,
+                               -0.1834346424956498, 0.1834346424956498,  0.5255324099163290,
+                               0.7966664774136267,  0.9602898564975363};
+  static const double gw[8] = {0.1012285362903763, 0.2223810344533745, 0.3137066458778873,
+                               0.3626837833783620, 0.3626837833783620, 0.3137066458778873,
+                               0.2223810344533745, 0.1012285362903763};
+  const double thick = geom_.spacing[2];
+  double v = 0;
+  for (int k = 0; k < opt_.slices; ++k) {
+    const PhaseShape& s = slice_shape(phase, k);
+    const double zc = slice_z(k);
+    if (!opt_.partial_volume) {
+      v += cavity_area_mm2(s, zc) * thick;
+      continue;
+    }
+    const double z0 = zc - 0.5 * thick, z1 = zc + 0.5 * thick;
+    std::vector<double> br{z0, z1, s.lv_blood.centre.z - s.lv_blood.semi_axes.z, s.base_z};
+    if (s.ao_radius > 0) {
+      const double ct = s.ao_dir.z, st = std::sqrt(1 - ct * ct);
+      for (double sg : {-1.0, 1.0})
+        br.push_back(s.ao_base.z + ct * (s.ao_valve_s + sg * s.ao_radius * st / ct));
+    }
+    std::sort(br.begin(), br.end());
+    for (std::size_t b = 0; b + 1 < br.size(); ++b) {
+      const double lo = std::max(br[b], z0), hi = std::min(br[b + 1], z1);
+      if (hi <= lo) continue;
+      const int panels = 32;
+      const double h = (hi - lo) / panels;
+      for (int pn = 0; pn < panels; ++pn) {
+        const double m = lo + (pn + 0.5) * h;
+        for (int g = 0; g < 8; ++g) v += 0.5 * h * gw[g] * cavity_area_mm2(s, m + 0.5 * h * gx[g]);
+      }
+    }
+  }
+  return v / 1000.0;
+}
+
+Vec3 HeartModel::rv_centre(int phase) const {
+  // A point at the middle of the RV blood pool's mid-ventricular section, on the heart x axis
+  // between the septum and the RV free wall.
+  const PhaseShape& s = at(phase);
+  const double z = 0.5 * s.base_z;
+  auto half = [&](const Ellipsoid& e) {
+    const double w = (z - e.centre.z) / e.semi_axes.z;
+    return e.semi_axes.x * std::sqrt(std::max(0.0, 1 - w * w));
+  };
+  double sept = half(s.lv_outer);
+  if (s.septum_base_mm > 0) {
+    const double t = septum_at(s, z);
+    sept = half(Ellipsoid{s.lv_blood.centre, s.lv_blood.semi_axes + Vec3{t, t, t}});
+  }
+  const double far = s.rv_blood.centre.x + half(s.rv_blood);
+  return to_patient({0.5 * (sept + far), 0, z});
+}
+
+Vec3 HeartModel::la_centre(int phase) const {
+  const PhaseShape& s = at(phase);
+  if (s.has_la) return to_patient(s.la_blood.centre);
+  return to_patient({-8.0, -6.0, s.base_z + 12.0});
+}
+
+Vec3 HeartModel::aortic_valve_centre(int phase) const {
+  const PhaseShape& s = at(phase);
+  if (s.ao_radius <= 0) return to_patient({7.0, -1.0, s.base_z});
+  return to_patient(s.ao_base + s.ao_dir * s.ao_valve_s);
+}
+
+Vec3 HeartModel::aorta_centre(int phase) const {
+  const PhaseShape& s = at(phase);
+  if (s.ao_radius <= 0) return aortic_valve_centre(phase);
+  return to_patient(s.ao_base + s.ao_dir * (0.5 * (s.ao_valve_s + kAoLeaflet + s.ao_top_s)));
+}
+
+Vec3 HeartModel::extra_centre() const {
+  return to_patient(kStomachCentre);
+}
+
+ojson HeartModel::realism_truth() const {
+  ojson r;
+  r["realism"] = opt_.realism;
+  r["params"] = ojson{{"outflow_tract", opt_.outflow_tract},
+                      {"left_atrium", opt_.left_atrium},
+                      {"rv_wrap", opt_.rv_wrap},
+                      {"papillary", opt_.papillary},
+                      {"extra_structure", opt_.extra_structure},
+                      {"thorax", opt_.thorax},
+                      {"coil_shading", opt_.coil_shading},
+                      {"flow_voids", opt_.flow_voids},
+                      {"slice_shift_mm", opt_.slice_shift_mm},
+                      {"hrv", opt_.hrv},
+                      {"partial_volume", opt_.partial_volume},
+                      {"snr", opt_.snr}};
+  r["conventions"] =
+      "lv_volume_ml: the LV cavity of the phase's nominal state, bounded by the endocardium and "
+      "the mitral (base_z) and aortic valve planes, papillary muscles and trabeculae included. "
+      "lv_volume_in_slabs_ml: the cavity the images hold (each slab at its own slice's state; "
+      "differs from lv_volume_ml only by heart-rate variability and coverage). Slice shifts: "
+      "shift_mm = [along +i, along +j] (i = the image row direction, DICOM IOP's first vector): "
+      "the anatomy of that slice appears displaced by it in the image. Cavity masks: "
+      "lv_cavity_masks.image is the truth of the images as written (shifts applied), "
+      "lv_cavity_masks.corrected the same with every shift removed. Positions are patient LPS "
+      "mm of the unshifted anatomy.";
+  ojson slices = ojson::array();
+  for (int k = 0; k < opt_.slices; ++k) {
+    ojson tt = ojson::array(), cf = ojson::array();
+    for (int p = 0; p < opt_.phases; ++p) {
+      tt.push_back(slice_trigger_time_ms(p, k));
+      cf.push_back(slice_shape(p, k).cycle_fraction);
+    }
+    const auto sh = slice_shift_mm(k);
+    slices.push_back(ojson{{"index", k},
+                           {"heart_z_mm", slice_z(k)},
+                           {"shift_mm", ojson::array({sh[0], sh[1]})},
+                           {"shift_patient_mm", vec_json(slice_shift_vector(k))},
+                           {"rr_ms", slice_rr_ms(k)},
+                           {"trigger_times_ms", tt},
+                           {"cycle_fractions", cf}});
+  }
+  r["slices"] = slices;
+  if (opt_.extra_structure)
+    r["extra_structure"] = ojson{{"kind", "stomach"},
+                                 {"centre_patient_mm", vec_json(extra_centre())},
+                                 {"heart_frame", ellipsoid_json({kStomachCentre, kStomachSemi})}};
+  r["coil"] = ojson{{"amplitude", opt_.coil_shading},
+                    {"direction", vec_json(coil_dir_)},
+                    {"centre", vec_json(coil_centre_)},
+                    {"model",
+                     "1 + amplitude * (0.75 tanh(dot(p - centre, direction) / 110) + 0.25 cos(|p - "
+                     "c1| / 55)), c1 = centre + 60 * normalized(direction x z)"}};
+  return r;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 ojson HeartModel::truth() const {
@@ -649,8 +1185,42 @@ ojson HeartModel::truth() const {
                          {"lv_outer", ellipsoid_json(s.lv_outer)},
                          {"rv_blood", ellipsoid_json(s.rv_blood)},
                          {"rv_outer", ellipsoid_json(s.rv_outer)}}}});
+    if (!opt_.is_simple()) {
+      ojson& e = ph.back();
+      const int p = s.index;
+      e["lvot_volume_ml"] = s.lvot_volume_ml;
+      e["lv_volume_in_slabs_ml"] = lv_volume_in_slabs_ml(p);
+      e["lv_wall_mm"] = s.lv_wall_mm;
+      e["septum_base_mm"] = s.septum_base_mm > 0 ? s.septum_base_mm : s.lv_wall_mm;
+      e["contraction"] = s.contraction;
+      e["aortic_valve_open"] = s.aortic_valve_open;
+      e["flow_void"] = s.flow_void;
+      ojson pos{{"rv", vec_json(rv_centre(p))},
+                {"la", vec_json(la_centre(p))},
+                {"aortic_valve", vec_json(aortic_valve_centre(p))},
+                {"aorta", vec_json(aorta_centre(p))}};
+      if (opt_.extra_structure) pos["extra"] = vec_json(extra_centre());
+      e["positions_patient_mm"] = pos;
+      ojson& sh = e["shape"];
+      if (s.ao_radius > 0)
+        sh["aorta"] = ojson{{"base", vec_json(s.ao_base)}, {"dir", vec_json(s.ao_dir)},
+                            {"radius", s.ao_radius},       {"valve_s", s.ao_valve_s},
+                            {"top_s", s.ao_top_s},         {"wall_mm", kAoWall},
+                            {"leaflet_mm", kAoLeaflet}};
+      if (s.has_la) {
+        sh["la_blood"] = ellipsoid_json(s.la_blood);
+        sh["la_outer"] = ellipsoid_json(s.la_outer);
+        sh["mitral_valve_mm"] = kMitralValve;
+      }
+      ojson pap = ojson::array();
+      for (const auto& c : s.papillary)
+        pap.push_back(ojson{{"a", vec_json(c.a)}, {"b", vec_json(c.b)}, {"r", c.r}});
+      if (!pap.empty()) sh["papillary"] = pap;
+      if (s.trabecula_depth_mm > 0) sh["trabecula_depth_mm"] = s.trabecula_depth_mm;
+    }
   }
   j["phases"] = ph;
+  if (!opt_.is_simple()) j["realism"] = realism_truth();
   return j;
 }
 
@@ -662,6 +1232,18 @@ HeartModel HeartModel::from_truth(const ojson& t) {
     throw std::invalid_argument("phantom truth: version: expected 1, found " + ver.dump());
   HeartModel m;
   m.opt_ = PhantomOptions::from_json(field(t, "options", "truth"));
+  if (!m.opt_.is_simple()) {
+    // The realistic phantom is rebuilt from its options (deterministic for a seed); its stored
+    // shapes are informative. The frame must agree with the file's.
+    HeartModel r(m.opt_);
+    const ojson& a = field(t, "heart_to_patient", "truth");
+    for (int i = 0; i < 16; ++i)
+      if (!a.is_array() || a.size() != 16 || !a[i].is_number() ||
+          std::abs(a[i].get<double>() - r.heart_to_patient_.m[i]) > 1e-9)
+        throw std::invalid_argument(
+            "phantom truth: heart_to_patient does not match the one its options give");
+    return r;
+  }
   auto mat = [&](const char* key) {
     const ojson& a = field(t, key, "truth");
     if (!a.is_array() || a.size() != 16)

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "core/graph/node.hpp"
+#include "nodes/io/phantom_dicom.hpp"
 
 namespace cathflow::io {
 namespace {
@@ -30,37 +31,49 @@ const NodeDecl& registered(const char* type) {
 class CineMri final : public Node {
  public:
   static NodeDecl declare() {
-    return NodeDecl(
-               "io.CineMri",
-               "The cine MRI of a procedure: the built-in phantom (source = phantom, with "
-               "io.Phantom's params; writes truth.json into --out) or a DICOM cine series "
-               "(source = dicom: io.DicomSeries with `path` and `series`; run `cathflow "
-               "dicom-info PATH` first to see what a folder holds). Emits one Volume per phase "
-               "as one set, exactly as the chosen node does.")
-        .source()
-        .output("volume", "Volume", "one volume per cardiac phase, as a set")
-        .param(ParamDecl::choice("source", "phantom", {"phantom", "dicom"},
-                                 "where the images come from"))
-        .param(ParamDecl::path("path", "",
-                               "source = dicom: a DICOM file, folder (searched "
-                               "recursively) or DICOMDIR"))
-        .param(ParamDecl::string("series", "",
-                                 "source = dicom: SeriesInstanceUID, SeriesNumber or part "
-                                 "of the SeriesDescription; empty = the largest series"))
-        // The phantom's main params (io.Phantom has the full set; these are passed on).
-        .param(ParamDecl::choice("contrast", "enhanced", {"enhanced", "unenhanced"},
-                                 "source = phantom: enhanced (bright blood pool) or "
-                                 "unenhanced (SSFP-like, for the snake path)"))
-        .param(ParamDecl::integer("phases", 20, "source = phantom: cardiac phases").range(1, 200))
-        .param(ParamDecl::real("snr", 20, "source = phantom: blood-pool signal-to-noise ratio")
-                   .range(0.5, 1e6))
-        .param(ParamDecl::integer("seed", 1, "source = phantom: noise seed").range(0, 9e15))
-        .param(ParamDecl::real("heart_rate_bpm", 70, "source = phantom: heart rate")
-                   .range(20, 250)
-                   .with_unit("bpm"))
-        .param(ParamDecl::boolean("oblique", false, "source = phantom: oblique short-axis planes"))
-        .param(ParamDecl::boolean("write_truth", true,
-                                  "source = phantom: write truth.json into --out"));
+    // The realism params (realism = simple | patient and one per feature) are io.Phantom's.
+    return add_realism_params(
+        NodeDecl("io.CineMri",
+                 "The cine MRI of a procedure: the built-in phantom (source = phantom, with "
+                 "io.Phantom's params; writes truth.json into --out) or a DICOM cine series "
+                 "(source = dicom: io.DicomSeries with `path`, `series`, `slice` and `strict`; run "
+                 "`cathflow dicom-info PATH` first to see what a folder holds). Emits one Volume "
+                 "per phase as one set, exactly as the chosen node does.")
+            .source()
+            .output("volume", "Volume", "one volume per cardiac phase, as a set")
+            .param(ParamDecl::choice("source", "phantom", {"phantom", "dicom"},
+                                     "where the images come from"))
+            .param(ParamDecl::path("path", "",
+                                   "source = dicom: a DICOM file, folder (searched "
+                                   "recursively) or DICOMDIR"))
+            .param(ParamDecl::string("series", "",
+                                     "source = dicom: SeriesInstanceUID, SeriesNumber or part "
+                                     "of the SeriesDescription; empty = the largest series"))
+            .param(
+                ParamDecl::integer("slice", -1,
+                                   "source = dicom: -1 = all slices (every phase must have every "
+                                   "slice); k >= 0 = only slice position k (0 = lowest along the "
+                                   "normal), 2-D + time volumes of one slice")
+                    .range(-1, 100000))
+            .param(ParamDecl::boolean("strict", false,
+                                      "source = dicom: corrupt or truncated files fail the node "
+                                      "(otherwise they are skipped with a warning)"))
+            // The phantom's main params (io.Phantom has the full set; these are passed on).
+            .param(ParamDecl::choice("contrast", "enhanced", {"enhanced", "unenhanced"},
+                                     "source = phantom: enhanced (bright blood pool) or "
+                                     "unenhanced (SSFP-like, for the snake path)"))
+            .param(
+                ParamDecl::integer("phases", 20, "source = phantom: cardiac phases").range(1, 200))
+            .param(ParamDecl::real("snr", 20, "source = phantom: blood-pool signal-to-noise ratio")
+                       .range(0.5, 1e6))
+            .param(ParamDecl::integer("seed", 1, "source = phantom: noise seed").range(0, 9e15))
+            .param(ParamDecl::real("heart_rate_bpm", 70, "source = phantom: heart rate")
+                       .range(20, 250)
+                       .with_unit("bpm"))
+            .param(
+                ParamDecl::boolean("oblique", false, "source = phantom: oblique short-axis planes"))
+            .param(ParamDecl::boolean("write_truth", true,
+                                      "source = phantom: write truth.json into --out")));
   }
 
   void configure(const Params& p) override {

@@ -122,8 +122,9 @@ int write_phase_dicom(const HeartModel& model, const Volume& v, int phase, const
     put(d, DCM_EchoTime, "1.6", file);
     put(d, DCM_FlipAngle, o.contrast == "enhanced" ? "15" : "60", file);
     put(d, DCM_MagneticFieldStrength, "1.5", file);
-    put(d, DCM_TriggerTime, ds(model.trigger_time_ms(phase)), file);
-    put(d, DCM_NominalInterval, std::to_string(std::lround(model.nominal_interval_ms())),
+    // Per slice: with heart-rate variability each slice's breath-hold has its own RR interval.
+    put(d, DCM_TriggerTime, ds(model.slice_trigger_time_ms(phase, k)), file);
+    put(d, DCM_NominalInterval, std::to_string(std::lround(model.slice_rr_ms(k))),
         file);  // IS
     put(d, DCM_CardiacNumberOfImages, std::to_string(model.phase_count()), file);
     put(d, DCM_HeartRate, std::to_string(std::lround(o.heart_rate_bpm)), file);  // IS
@@ -176,8 +177,104 @@ int write_phase_dicom(const HeartModel& model, const Volume& v, int phase, const
   return nz;
 }
 
-void write_truth_file(const HeartModel& model, const fs::path& file) {
-  write_file_atomic(file, model.truth().dump(2) + "\n");
+void write_truth_file(const HeartModel& model, const fs::path& file,
+                      const std::vector<phantom::CavityMasks>* masks) {
+  nlohmann::ordered_json t = model.truth();
+  if (!model.options().is_simple()) {
+    const int n = model.phase_count();
+    std::vector<phantom::CavityMasks> computed;
+    if (!masks || static_cast<int>(masks->size()) != n) {
+      computed.resize(n);
+      cathflow::sys::parallel_for(0, n,
+                                  [&](int p) { computed[p] = phantom::lv_cavity_masks(model, p); });
+      masks = &computed;
+    }
+    const VolumeGeometry g = model.geometry();
+    const double voxel_ml = g.spacing[0] * g.spacing[1] * g.spacing[2] / 1000.0;
+    nlohmann::ordered_json image = nlohmann::ordered_json::array(),
+                           corrected = nlohmann::ordered_json::array();
+    for (int p = 0; p < n; ++p) {
+      const auto& m = (*masks)[p];
+      image.push_back(phantom::mask_to_rle(m.image, g));
+      corrected.push_back(phantom::mask_to_rle(m.corrected, g));
+      std::size_t count = 0;
+      for (auto v : m.image) count += v;
+      t["phases"][p]["lv_cavity_mask_ml"] = count * voxel_ml;
+    }
+    t["lv_cavity_masks"] = {
+        {"encoding",
+         "per phase, per slice (k = 0..nz-1) a flat array [start, length, ...] of runs of cavity "
+         "voxels; start = j * nx + i within the slice; a voxel is cavity when at least half of "
+         "it is LV cavity (papillary muscles included)"},
+        {"size", {g.size[0], g.size[1], g.size[2]}},
+        {"index_to_patient", nlohmann::ordered_json(g.index_to_patient.m)},
+        {"image", image},
+        {"corrected", corrected}};
+  }
+  write_file_atomic(file, t.dump(2) + "\n");
+}
+
+NodeDecl add_realism_params(NodeDecl d) {
+  auto flag = [](const char* name, const char* doc) {
+    return ParamDecl::choice(name, "preset", {"preset", "on", "off"},
+                             std::string(doc) + " (preset: on for realism = patient)");
+  };
+  auto amount = [](const char* name, double hi, const char* doc, const char* unit = "") {
+    auto p = ParamDecl::real(name, -1, std::string(doc) + " (-1: the realism preset's value)")
+                 .range(-1, hi);
+    return *unit ? std::move(p).with_unit(unit) : std::move(p);
+  };
+  return std::move(d)
+      .param(ParamDecl::choice(
+          "realism", "simple", {"simple", "patient"},
+          "simple: the plain phantom (LV ring, RV crescent); patient: the anatomy and artefacts of "
+          "real short-axis cine MRI (outflow tract, atrium, thin basal septum, papillary muscles, "
+          "stomach, lungs, coil shading, flow voids, per-slice shifts and heart-rate "
+          "variability); each can be set below"))
+      .param(flag("outflow_tract", "LV outflow tract and aortic root continuous with the LV"))
+      .param(flag("left_atrium", "left atrium beyond a thin, moving mitral valve plane"))
+      .param(flag("rv_wrap", "RV wrapping the septum, septum thinning to 2.2 mm at the base"))
+      .param(flag("papillary", "dark papillary muscles and trabeculae inside the cavity"))
+      .param(flag("extra_structure", "a bright stomach near the apex"))
+      .param(flag("thorax", "dark lungs beside the heart and a subcutaneous fat layer"))
+      .param(amount("coil_shading", 0.9,
+                    "receive-coil shading: amplitude of the smooth multiplicative field (patient "
+                    "0.3 = +-30 %)"))
+      .param(amount("flow_voids", 1,
+                    "depth of the systolic flow void in the outflow tract, 0..1 (patient 0.7)"))
+      .param(amount("slice_shift_mm", 20,
+                    "per-slice in-plane shift (breath-holds): each component uniform in "
+                    "+-this (patient 4)",
+                    "mm"))
+      .param(amount("hrv", 0.1,
+                    "heart-rate variability between the slices' breath-holds: relative SD of the "
+                    "RR interval (patient 0.04)"))
+      .param(flag("partial_volume",
+                  "partial volume across the slab thickness (preset: on for both; off: each "
+                  "slice samples its mid plane only)"));
+}
+
+void read_realism_params(const Params& p, phantom::PhantomOptions& o) {
+  o.apply_preset(p.get_enum("realism"));
+  auto flag = [&](const char* name, bool& v) {
+    const std::string s = p.get_enum(name);
+    if (s != "preset") v = s == "on";
+  };
+  auto amount = [&](const char* name, double& v) {
+    const double x = p.get_float(name);
+    if (x >= 0) v = x;
+  };
+  flag("outflow_tract", o.outflow_tract);
+  flag("left_atrium", o.left_atrium);
+  flag("rv_wrap", o.rv_wrap);
+  flag("papillary", o.papillary);
+  flag("extra_structure", o.extra_structure);
+  flag("thorax", o.thorax);
+  amount("coil_shading", o.coil_shading);
+  amount("flow_voids", o.flow_voids);
+  amount("slice_shift_mm", o.slice_shift_mm);
+  amount("hrv", o.hrv);
+  flag("partial_volume", o.partial_volume);
 }
 
 PhantomWriteResult write_phantom(const HeartModel& model, const fs::path& out,
@@ -200,9 +297,11 @@ PhantomWriteResult write_phantom(const HeartModel& model, const fs::path& out,
     std::atomic<int> done{0}, files{0};
     std::mutex progress_mutex;
     std::exception_ptr failure;
+    const bool realistic = !model.options().is_simple();
+    std::vector<phantom::CavityMasks> masks(realistic ? n : 0);
     cathflow::sys::parallel_for(0, n, [&](int p) {
       try {
-        const Volume v = phantom::render_phase(model, p);
+        const Volume v = phantom::render_phase(model, p, realistic ? &masks[p] : nullptr);
         files += write_phase_dicom(model, v, p, tmp);
       } catch (...) {
         std::lock_guard<std::mutex> lock(progress_mutex);
@@ -222,7 +321,7 @@ PhantomWriteResult write_phantom(const HeartModel& model, const fs::path& out,
     if (fs::exists(r.dicom_dir)) fs::rename(r.dicom_dir, old);
     fs::rename(tmp, r.dicom_dir);
     fs::remove_all(old, ec);
-    write_truth_file(model, r.truth_file);
+    write_truth_file(model, r.truth_file, realistic ? &masks : nullptr);
   } catch (...) {
     fs::remove_all(tmp, ec);
     throw;

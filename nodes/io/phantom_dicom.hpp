@@ -11,6 +11,8 @@
 #include <functional>
 #include <string>
 
+#include "core/graph/node.hpp"
+#include "core/phantom/phantom_image.hpp"
 #include "core/phantom/phantom_model.hpp"
 #include "core/types/volume.hpp"
 
@@ -34,7 +36,17 @@ int write_phase_dicom(const phantom::HeartModel& model, const Volume& v, int pha
 PhantomWriteResult write_phantom(const phantom::HeartModel& model, const std::filesystem::path& out,
                                  const std::function<void(double)>& progress = {});
 
-/// Atomically writes model.truth() (pretty JSON) to `file`.
-void write_truth_file(const phantom::HeartModel& model, const std::filesystem::path& file);
+/// Atomically writes model.truth() (pretty JSON) to `file`. For a realistic phantom (not
+/// is_simple()) it adds `lv_cavity_masks` (per phase, RLE of the image-frame and corrected-frame
+/// cavity masks; see phantom::mask_to_rle) and `lv_cavity_mask_ml` per phase; `masks` (one per
+/// phase) are used when given, else computed.
+void write_truth_file(const phantom::HeartModel& model, const std::filesystem::path& file,
+                      const std::vector<phantom::CavityMasks>* masks = nullptr);
+
+/// The realism params shared by io.Phantom and io.CineMri: `realism` (simple | patient) and one
+/// param per feature whose default "preset" / -1 takes the realism preset's value.
+NodeDecl add_realism_params(NodeDecl d);
+/// Reads those params into o (apply_preset(realism), then each explicit override).
+void read_realism_params(const Params& p, phantom::PhantomOptions& o);
 
 }  // namespace cathflow::io
