@@ -42,6 +42,11 @@ struct CineInfo {
   std::string series_description;
   std::string modality;
   std::string manufacturer;
+  // Who and what, exactly as the DICOM has them (empty when not from DICOM): for report headers.
+  std::string patient_name;       // (0010,0010)
+  std::string patient_id;         // (0010,0020)
+  std::string study_date;         // (0008,0020), YYYYMMDD
+  std::string study_description;  // (0008,1030)
 };
 
 struct Volume {

@@ -165,6 +165,10 @@ std::vector<DicomFrame> frames_of(DcmFileFormat& ff, const std::string& name, bo
   base.manufacturer = str_or(ds, DCM_Manufacturer);
   base.series_description = str_or(ds, DCM_SeriesDescription);
   base.patient_position = str_or(ds, DCM_PatientPosition);
+  base.patient_name = str_or(ds, DCM_PatientName);
+  base.patient_id = str_or(ds, DCM_PatientID);
+  base.study_date = str_or(ds, DCM_StudyDate);
+  base.study_description = str_or(ds, DCM_StudyDescription);
   base.has_series_number = get_int(ds, DCM_SeriesNumber, base.series_number);
   get_int(ds, DCM_InstanceNumber, base.instance_number);
   get_int(ds, DCM_Rows, base.rows);
@@ -191,6 +195,17 @@ std::vector<DicomFrame> frames_of(DcmFileFormat& ff, const std::string& name, bo
   ds->findAndGetSequenceItem(DCM_SharedFunctionalGroupsSequence, shared, 0);
   DcmSequenceOfItems* per_frame = nullptr;
   ds->findAndGetSequence(DCM_PerFrameFunctionalGroupsSequence, per_frame);
+  // Functional groups only count when they hold something: OsiriX exports classic MR Image
+  // Storage objects with a Per-Frame Functional Groups Sequence of one empty item and all geometry
+  // at the top level (Sunnybrook). A shared item or per-frame sequence with no attribute in any of
+  // its items is ignored.
+  if (shared && shared->card() == 0) shared = nullptr;
+  if (per_frame) {
+    bool holds = false;
+    for (unsigned long i = 0; i < per_frame->card() && !holds; ++i)
+      if (DcmItem* it = per_frame->getItem(i); it && it->card() > 0) holds = true;
+    if (!holds) per_frame = nullptr;
+  }
   const bool enhanced = shared || per_frame;
 
   std::vector<DicomFrame> out;
@@ -252,6 +267,21 @@ std::vector<DicomFrame> frames_of(DcmFileFormat& ff, const std::string& name, bo
       if (get_f64(g, DCM_RRIntervalTimeNominal, rr) && rr > 0) fr.nominal_interval_ms = rr;
     }
     if (!fr.has_trigger && get_f64(ds, DCM_TriggerTime, fr.trigger_ms)) fr.has_trigger = true;
+    // Geometry a frame's groups lack is taken from the top level, where some exporters leave it.
+    if (!fr.has_position && get_vec(ds, DCM_ImagePositionPatient, 3, v)) {
+      fr.has_position = true;
+      fr.ipp = {v[0], v[1], v[2]};
+    }
+    if (!fr.has_orientation && get_vec(ds, DCM_ImageOrientationPatient, 6, v)) {
+      fr.has_orientation = true;
+      fr.row_dir = {v[0], v[1], v[2]};
+      fr.col_dir = {v[3], v[4], v[5]};
+    }
+    if (!fr.has_spacing && get_vec(ds, DCM_PixelSpacing, 2, v) && v[0] > 0 && v[1] > 0) {
+      fr.has_spacing = true;
+      fr.row_spacing = v[0];
+      fr.col_spacing = v[1];
+    }
     if (DcmItem* g = group_item(pf, shared, DCM_FrameContentSequence)) {
       fr.dimension_index.clear();
       for (unsigned long k = 0;; ++k) {
@@ -523,6 +553,10 @@ void assemble_one(AssembledSeries& s) {
   s.sop_class_uid = f0.sop_class_uid;
   s.transfer_syntax = f0.transfer_syntax;
   s.series_number = f0.series_number;
+  s.patient_name = f0.patient_name;
+  s.patient_id = f0.patient_id;
+  s.study_date = f0.study_date;
+  s.study_description = f0.study_description;
   s.enhanced = f0.enhanced;
   s.rows = f0.rows;
   s.cols = f0.cols;
@@ -1129,6 +1163,10 @@ std::vector<Volume> load_volumes(const AssembledSeries& s, const LoadOptions& op
     c.series_description = s.series_description;
     c.modality = s.modality;
     c.manufacturer = s.manufacturer;
+    c.patient_name = s.patient_name;
+    c.patient_id = s.patient_id;
+    c.study_date = s.study_date;
+    c.study_description = s.study_description;
   }
   std::vector<std::pair<std::string, std::vector<const DicomFrame*>>> jobs(by_file.begin(),
                                                                            by_file.end());
@@ -1153,9 +1191,43 @@ std::vector<Volume> load_volumes(const AssembledSeries& s, const LoadOptions& op
   return vols;
 }
 
+SeriesBounds series_bounds(const AssembledSeries& s) {
+  SeriesBounds b;
+  if (s.slice_ipp.empty() || s.rows <= 0 || s.cols <= 0 || !(s.row_spacing > 0) ||
+      !(s.col_spacing > 0) || !(norm(s.normal) > 0.5))
+    return b;
+  const VolumeGeometry g = s.geometry();
+  const double hi[3] = {double(g.size[0] - 1), double(g.size[1] - 1), double(g.size[2] - 1)};
+  b.min = {1e300, 1e300, 1e300};
+  b.max = {-1e300, -1e300, -1e300};
+  for (int c = 0; c < 8; ++c) {
+    const Vec3 p = g.to_patient({c & 1 ? hi[0] : 0.0, c & 2 ? hi[1] : 0.0, c & 4 ? hi[2] : 0.0});
+    b.min = {std::min(b.min.x, p.x), std::min(b.min.y, p.y), std::min(b.min.z, p.z)};
+    b.max = {std::max(b.max.x, p.x), std::max(b.max.y, p.y), std::max(b.max.z, p.z)};
+  }
+  b.centre = g.to_patient({hi[0] / 2, hi[1] / 2, hi[2] / 2});
+  b.first_ipp = s.slice_ipp.front();
+  b.last_ipp = s.slice_ipp.back();
+  b.first_position = s.slice_positions.front();
+  b.last_position = s.slice_positions.back();
+  const double a[3] = {std::abs(s.normal.x), std::abs(s.normal.y), std::abs(s.normal.z)};
+  const int axis = a[0] >= a[1] && a[0] >= a[2] ? 0 : a[1] >= a[2] ? 1 : 2;
+  const double sign = axis == 0 ? s.normal.x : axis == 1 ? s.normal.y : s.normal.z;
+  static const char* names[3][2] = {{"-x (right)", "+x (left)"},
+                                    {"-y (anterior)", "+y (posterior)"},
+                                    {"-z (inferior)", "+z (superior)"}};
+  b.normal_direction = names[axis][sign >= 0 ? 1 : 0];
+  b.valid = true;
+  return b;
+}
+
 // ---- reports ---------------------------------------------------------------------------------
 
 namespace {
+
+ojson vec_json(const Vec3& v) {
+  return ojson::array({v.x, v.y, v.z});
+}
 
 ojson series_json(const AssembledSeries& s) {
   ojson j;
@@ -1188,6 +1260,22 @@ ojson series_json(const AssembledSeries& s) {
   j["nominal_interval_ms"] = s.nominal_interval_ms;
   j["cardiac_number_of_images"] = s.cardiac_number_of_images;
   j["heart_rate_bpm"] = s.heart_rate_bpm;
+  const SeriesBounds b = series_bounds(s);
+  if (b.valid) {
+    j["bounds_mm"] = ojson{{"min", vec_json(b.min)}, {"max", vec_json(b.max)}};
+    j["centre_mm"] = vec_json(b.centre);
+    j["slice_order"] = ojson{{"by", "n . ImagePositionPatient, ascending"},
+                             {"normal_points_to", b.normal_direction},
+                             {"apex_to_base", "unknown"},
+                             {"first_ipp_mm", vec_json(b.first_ipp)},
+                             {"last_ipp_mm", vec_json(b.last_ipp)},
+                             {"first_position_mm", b.first_position},
+                             {"last_position_mm", b.last_position}};
+  } else {
+    j["bounds_mm"] = nullptr;
+    j["centre_mm"] = nullptr;
+    j["slice_order"] = nullptr;
+  }
   j["warnings"] = s.warnings;
   j["errors"] = s.errors;
   return j;
@@ -1195,7 +1283,8 @@ ojson series_json(const AssembledSeries& s) {
 
 }  // namespace
 
-std::string describe_scan_json(const DicomScan& scan, const std::vector<AssembledSeries>& series) {
+std::string describe_scan_json(const DicomScan& scan, const std::vector<AssembledSeries>& series,
+                               const std::vector<SeriesExtra>& extra) {
   ojson j;
   j["input_kind"] = scan.input_kind;
   j["files_examined"] = scan.files.size();
@@ -1204,12 +1293,18 @@ std::string describe_scan_json(const DicomScan& scan, const std::vector<Assemble
   j["not_dicom_files"] = scan.not_dicom;
   j["warnings"] = scan.warnings;
   ojson arr = ojson::array();
-  for (const auto& s : series) arr.push_back(series_json(s));
+  for (std::size_t i = 0; i < series.size(); ++i) {
+    ojson sj = series_json(series[i]);
+    if (i < extra.size())
+      for (const auto& [k, v] : extra[i].json_fields) sj[k] = ojson::parse(v);
+    arr.push_back(std::move(sj));
+  }
   j["series"] = arr;
   return j.dump(2) + "\n";
 }
 
-std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeries>& series) {
+std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeries>& series,
+                          const std::vector<SeriesExtra>& extra) {
   std::ostringstream o;
   o << scan.files.size() << " files examined (" << scan.input_kind << "): " << series.size()
     << " image series, " << scan.non_image << " non-image objects skipped, " << scan.unreadable
@@ -1246,6 +1341,25 @@ std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeri
     o << "\n  cardiac      NominalInterval " << fmt(s.nominal_interval_ms)
       << " ms, CardiacNumberOfImages " << s.cardiac_number_of_images << ", HeartRate "
       << fmt(s.heart_rate_bpm) << " bpm\n";
+    if (const SeriesBounds b = series_bounds(s); b.valid) {
+      auto mm = [](double x) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.1f", x);
+        return std::string(b);
+      };
+      auto v3 = [&](const Vec3& v) {
+        return "(" + mm(v.x) + ", " + mm(v.y) + ", " + mm(v.z) + ")";
+      };
+      o << "  bounds (mm)  " << v3(b.min) << " .. " << v3(b.max)
+        << " (patient LPS, voxel centres)\n";
+      o << "  centre (mm)  " << v3(b.centre) << "\n";
+      o << "  slice order  by n.IPP ascending (n points to " << b.normal_direction
+        << "); apex->base or base->apex unknown; first slice IPP " << v3(b.first_ipp) << " at "
+        << mm(b.first_position) << " mm, last " << v3(b.last_ipp) << " at " << mm(b.last_position)
+        << " mm\n";
+    }
+    if (static_cast<std::size_t>(n - 1) < extra.size())
+      for (const auto& l : extra[static_cast<std::size_t>(n - 1)].lines) o << "  " << l << "\n";
     for (const auto& w : s.warnings) o << "  warning: " << w << "\n";
     for (const auto& e : s.errors) o << "  error: " << e << "\n";
   }

@@ -34,6 +34,7 @@ struct DicomFrame {
   std::string sop_uid, series_uid, study_uid, frame_of_reference_uid;
   std::string modality, manufacturer, series_description, patient_position, transfer_syntax;
   std::string sop_class_uid;
+  std::string patient_name, patient_id, study_date, study_description;  // as the DICOM has them
   int series_number = 0;
   bool has_series_number = false;
   int instance_number = 0;
@@ -91,6 +92,7 @@ std::vector<DicomFrame> parse_dicom_buffer(const void* data, std::size_t size,
 struct AssembledSeries {
   std::string series_uid, series_description, modality, manufacturer, patient_position;
   std::string study_uid, sop_class_uid, transfer_syntax;
+  std::string patient_name, patient_id, study_date, study_description;
   int series_number = 0;
   bool enhanced = false;
   int rows = 0, cols = 0;
@@ -141,8 +143,32 @@ struct LoadOptions {
 std::vector<Volume> load_volumes(const AssembledSeries& s, const LoadOptions& opt = {},
                                  std::vector<std::string>* warnings = nullptr);
 
+/// Where a series lies in patient space (LPS mm), from its geometry: the bounding box of its
+/// voxel centres, the centre of the volume, and how the slices are ordered (by n . IPP, n = row
+/// direction x column direction; whether that runs apex -> base or base -> apex the DICOM does
+/// not say). `valid` is false when the series has no usable geometry.
+struct SeriesBounds {
+  bool valid = false;
+  Vec3 min, max, centre;
+  Vec3 first_ipp, last_ipp;      // IPP of the first and last slice in that order
+  double first_position = 0;     // n . IPP of the first slice (mm)
+  double last_position = 0;      // n . IPP of the last slice (mm)
+  std::string normal_direction;  // the patient direction n mostly points to, e.g. "+z (superior)"
+};
+SeriesBounds series_bounds(const AssembledSeries& s);
+
+/// What a caller adds to a series' description (e.g. the suggested LV seed, which needs more
+/// than io): text lines, and keys merged into the series' JSON object.
+struct SeriesExtra {
+  std::vector<std::string> lines;
+  std::vector<std::pair<std::string, std::string>> json_fields;  // key -> JSON text
+};
+
 /// Human-readable report of a scan (what `cathflow dicom-info` prints) and its JSON form.
-std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeries>& series);
-std::string describe_scan_json(const DicomScan& scan, const std::vector<AssembledSeries>& series);
+/// `extra`, when given, holds one entry per series (in `series` order).
+std::string describe_scan(const DicomScan& scan, const std::vector<AssembledSeries>& series,
+                          const std::vector<SeriesExtra>& extra = {});
+std::string describe_scan_json(const DicomScan& scan, const std::vector<AssembledSeries>& series,
+                               const std::vector<SeriesExtra>& extra = {});
 
 }  // namespace cathflow::io

@@ -41,6 +41,13 @@ TEST_CASE(
   REQUIRE(vc[0]->geom.size == va[0]->geom.size);
   // The DICOM files store what io.Phantom emits (12-bit integers): the same voxels.
   for (std::size_t i = 0; i < 3; ++i) REQUIRE(vc[i]->voxels == va[i]->voxels);
+  // `slice` (named by io.DicomSeries' messages about incomplete stacks) is a param of ours too.
+  auto one = test::make_node(
+      "io.CineMri", json{{"source", "dicom"}, {"path", (dir / "cine").string()}, {"slice", 2}});
+  const auto vs = run_source(one);
+  REQUIRE(vs.size() == 3);
+  CHECK(vs[0]->geom.size[2] == 1);
+  CHECK(vs[0]->geom.size[0] == va[0]->geom.size[0]);
 }
 
 TEST_CASE("io.CineMri: source = dicom without a path is a clear error") {

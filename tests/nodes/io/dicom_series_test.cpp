@@ -723,3 +723,81 @@ TEST_CASE("DICOMDIR input follows its references", "[dicom][dicomdir]") {
   // The folder holding the DICOMDIR is read through it as well.
   CHECK(scan_dicom(base).input_kind == "DICOMDIR");
 }
+
+TEST_CASE("Sunnybrook SCD0000101: classic MR objects with an empty per-frame group sequence",
+          "[dicom][shared]") {
+  // OsiriX exports: MR Image Storage with all geometry at the top level and a Per-Frame
+  // Functional Groups Sequence of one empty item, which must not make them "enhanced".
+  CATHFLOW_REQUIRE_SHARED_DATA(dir, "dicom/sunnybrook/SCD0000101/dicom");
+  DicomScan scan;
+  auto series = assemble_dir(dir, &scan);
+  REQUIRE(series.size() == 1);
+  const AssembledSeries& s = series.front();
+  INFO(all_messages(s));
+  CHECK(scan.frames.size() == 240);
+  CHECK(!s.enhanced);
+  for (const auto& f : s.frames) {
+    CHECK(!f.enhanced);
+    CHECK((f.has_position && f.has_orientation && f.has_spacing));
+  }
+  CHECK(s.errors.empty());
+  CHECK(s.phase_count() == 20);
+  CHECK(s.slice_count() == 12);
+  CHECK(s.complete());
+  CHECK(s.rows == 256);
+  CHECK(s.cols == 256);
+  CHECK(s.row_spacing == Approx(1.37).margin(0.01));
+  CHECK(s.slice_step_mm == Approx(10).margin(0.1));
+  CHECK(std::abs(norm(s.normal) - 1) < 1e-6);
+  CHECK(s.nominal_interval_ms > 0);
+  // Who and what, exactly as the files have them.
+  CHECK(s.patient_name == "SCD0000101");
+  CHECK(s.patient_id == "SCD0000101");
+  CHECK(s.study_date == "20120000");
+  const auto vols = load_volumes(s);
+  REQUIRE(vols.size() == 20);
+  CHECK(vols[0].geom.size == std::array<int, 3>{256, 256, 12});
+  CHECK(vols[0].cine.patient_name == "SCD0000101");
+  CHECK(vols[0].cine.patient_id == "SCD0000101");
+  CHECK(vols[0].cine.study_date == "20120000");
+  CHECK(vols[0].cine.nominal_interval_ms == s.nominal_interval_ms);
+  for (std::size_t p = 1; p < vols.size(); ++p)
+    CHECK(vols[p].cine.trigger_time_ms > vols[p - 1].cine.trigger_time_ms);
+}
+
+TEST_CASE("series bounds, centre and slice order in patient mm, in dicom-info's text and JSON",
+          "[dicom][corpus]") {
+  const fs::path base = test::temp_dir("corpus_bounds");
+  Synth s;  // 6 columns x 8 rows, 1.5 x 1.25 mm, rows along +x, columns along +y
+  write_series(base, s, 5, 2, 6.0);
+  DicomScan scan;
+  const auto series = assemble_dir(base, &scan);
+  REQUIRE(series.size() == 1);
+  const SeriesBounds b = series_bounds(series[0]);
+  REQUIRE(b.valid);
+  // Voxel centres: columns 0..5 x 1.5 mm, rows 0..7 x 1.25 mm, slices 0..4 x 6 mm along +z.
+  const Vec3 far = s.origin + Vec3{5 * 1.5, 7 * 1.25, 4 * 6.0};
+  CHECK(norm(b.min - s.origin) < 1e-9);
+  CHECK(norm(b.max - far) < 1e-9);
+  CHECK(norm(b.centre - (s.origin + far) / 2.0) < 1e-9);
+  CHECK(norm(b.first_ipp - s.origin) < 1e-9);
+  CHECK(norm(b.last_ipp - (s.origin + Vec3{0, 0, 24})) < 1e-9);
+  CHECK(b.first_position == Approx(30));
+  CHECK(b.last_position == Approx(54));
+  CHECK(b.normal_direction == "+z (superior)");
+  const std::string text = describe_scan(scan, series, {SeriesExtra{{"LV seed  (1, 2, 3)"}, {}}});
+  CHECK_THAT(text, Catch::Contains("bounds (mm)  (-10.0, -20.0, 30.0) .. (-2.5, -11.2, 54.0)") &&
+                       Catch::Contains("centre (mm)  (-6.2, -15.6, 42.0)") &&
+                       Catch::Contains("apex->base or base->apex unknown") &&
+                       Catch::Contains("first slice IPP (-10.0, -20.0, 30.0) at 30.0 mm") &&
+                       Catch::Contains("LV seed  (1, 2, 3)"));
+  const auto j = nlohmann::json::parse(
+      describe_scan_json(scan, series, {SeriesExtra{{}, {{"lv_seed", R"({"slice": 2})"}}}}));
+  const auto& js = j["series"][0];
+  CHECK(js["bounds_mm"]["min"][2].get<double>() == Approx(30));
+  CHECK(js["bounds_mm"]["max"][0].get<double>() == Approx(-2.5));
+  CHECK(js["centre_mm"][1].get<double>() == Approx(-15.625));
+  CHECK(js["slice_order"]["apex_to_base"] == "unknown");
+  CHECK(js["slice_order"]["last_position_mm"].get<double>() == Approx(54));
+  CHECK(js["lv_seed"]["slice"] == 2);
+}

@@ -217,10 +217,20 @@ TEST_CASE("cathflow phantom and dicom-info", "[cli]") {
   CHECK(j["series"][0]["slices"] == 4);
   CHECK(j["series"][0]["complete"] == true);
   CHECK(j["series"][0]["patient_position"] == "HFS");
+  // Where the images lie in patient mm: a box holding its centre, and the slice order.
+  const auto& js = j["series"][0];
+  for (int a = 0; a < 3; ++a) {
+    CHECK(js["bounds_mm"]["min"][a].get<double>() <= js["centre_mm"][a].get<double>());
+    CHECK(js["centre_mm"][a].get<double>() <= js["bounds_mm"]["max"][a].get<double>());
+  }
+  CHECK(js["slice_order"]["first_position_mm"].get<double>() <
+        js["slice_order"]["last_position_mm"].get<double>());
   r = test::cathflow_cli("dicom-info " + test::shell_quote((dir / "dicom").string()));
   CHECK(r.exit_code == 0);
-  CHECK_THAT(r.output,
-             Catch::Contains("3 phases x 4 slices") && Catch::Contains("TriggerTime (0018,1060)"));
+  CHECK_THAT(r.output, Catch::Contains("3 phases x 4 slices") &&
+                           Catch::Contains("TriggerTime (0018,1060)") &&
+                           Catch::Contains("bounds (mm)") && Catch::Contains("centre (mm)") &&
+                           Catch::Contains("slice order  by n.IPP ascending"));
   // Bad usage: exit 2 with a message naming the option.
   r = test::cathflow_cli("phantom --out " + test::shell_quote(dir.string()) + " --spacing 1,x,2");
   CHECK(r.exit_code == 2);
