@@ -4,6 +4,7 @@
 // Per-phase figures go to node info, to the `metrics` output, and (at the end of the run) to a
 // JSON report in --out with a summary (end-diastolic / end-systolic volumes, ejection fraction).
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -63,7 +64,9 @@ class MeshMetrics final : public Node {
                                "empty = none (see truth_from_out)"))
         .param(ParamDecl::boolean("truth_from_out", false,
                                   "read truth.json from the run's --out folder, where io.Phantom "
-                                  "writes it (used when `truth` is empty)"))
+                                  "writes it (used when `truth` is empty); when there is none "
+                                  "(patient data, or no --out) the metrics have no truth-based "
+                                  "figures"))
         .param(ParamDecl::real("samples_per_mm2", 1.0,
                                "surface sampling density for distances (area-weighted; every "
                                "vertex and triangle centroid is always sampled)")
@@ -97,12 +100,23 @@ class MeshMetrics final : public Node {
     const std::string phase =
         "phase " + std::to_string(mesh->phase_index) + " of " + std::to_string(mesh->phase_count);
     if (truth_path_.empty() && truth_from_out_) {
+      // No truth.json in --out (patient data) or no --out at all: no truth-based figures.
       std::call_once(truth_once_, [&] {
-        if (ctx.out_dir().empty())
-          throw std::runtime_error("param 'truth_from_out' is set but the run has no --out folder");
-        load_truth(ctx.out_dir() / "truth.json");
+        if (ctx.out_dir().empty()) {
+          ctx.info("no --out folder, so no truth.json: no truth-based figures");
+        } else if (!std::filesystem::exists(ctx.out_dir() / "truth.json")) {
+          ctx.info("no truth.json in --out (" + ctx.out_dir().string() +
+                   "): no truth-based figures");
+        } else {
+          try {
+            load_truth(ctx.out_dir() / "truth.json");
+          } catch (...) {
+            truth_failed_ = true;
+            throw;
+          }
+        }
       });
-      if (!model_)
+      if (truth_failed_)
         throw std::runtime_error("truth.json from --out could not be loaded (see first error)");
     }
     json j;
@@ -142,7 +156,18 @@ class MeshMetrics final : public Node {
       j["reference"]["hausdorff_mm"] = std::max(approximate_hausdorff(*mesh, *ref, per),
                                                 approximate_hausdorff(*ref, *mesh, per));
     }
-    if (model_) {
+    if (model_ && truth_path_.empty() && mesh->phase_count != model_->phase_count()) {
+      // A truth.json found in --out that does not fit these meshes (one left there by an earlier
+      // phantom run): said once, and no truth figures rather than wrong ones.
+      std::call_once(mismatch_once_, [&] {
+        ctx.warn("truth.json in --out has " + std::to_string(model_->phase_count()) +
+                 " phases but the meshes have " + std::to_string(mesh->phase_count) +
+                 ": it is not these images' truth (left by an earlier run?); no truth-based "
+                 "figures");
+      });
+      truth_mismatch_ = true;
+    }
+    if (model_ && !truth_mismatch_) {
       if (mesh->phase_index < 0 || mesh->phase_index >= model_->phase_count())
         throw std::runtime_error(phase + ": the truth has phases 0.." +
                                  std::to_string(model_->phase_count() - 1));
@@ -200,7 +225,7 @@ class MeshMetrics final : public Node {
     sum["edv_ml"] = vmax;
     sum["esv_ml"] = vmin;
     sum["ef_percent"] = vmax > 0 ? 100.0 * (vmax - vmin) / vmax : 0.0;
-    if (model_) {
+    if (model_ && !truth_mismatch_) {
       double tmax = -1, tmin = 1e300;
       for (int p = 0; p < model_->phase_count(); ++p) {
         tmax = std::max(tmax, model_->lv_volume_ml(p));
@@ -237,7 +262,8 @@ class MeshMetrics final : public Node {
   bool require_closed_ = false;
   std::string report_ = "metrics.json";
   std::unique_ptr<phantom::HeartModel> model_;
-  std::once_flag truth_once_;
+  std::once_flag truth_once_, mismatch_once_;
+  std::atomic<bool> truth_failed_{false}, truth_mismatch_{false};
   std::mutex mutex_;
   std::map<int, json> results_;
 };

@@ -163,11 +163,43 @@ TEST_CASE("meshing.MeshMetrics: truth.json distances and volumes, report in --ou
   CHECK(rep["phases"].size() == 1);
   CHECK(rep["summary"]["truth_ef_percent"].get<double>() > 40);
 
-  auto missing = test::make_node("meshing.MeshMetrics", {{"truth_from_out", true}});
-  missing.ctx->out_dir_ = test::temp_dir("mesh_metrics_no_truth");
-  missing.ctx->set<Mesh>("mesh", std::shared_ptr<const Mesh>(mesh));
-  REQUIRE_THROWS_WITH(missing.fire(),
-                      Catch::Contains("truth.json") && Catch::Contains("cannot be opened"));
+  // Patient data: no truth.json in --out (or no --out) is no error, just no truth figures.
+  for (bool with_out : {true, false}) {
+    auto missing = test::make_node("meshing.MeshMetrics", {{"truth_from_out", true}});
+    const auto none = test::temp_dir("mesh_metrics_no_truth");
+    if (with_out) missing.ctx->out_dir_ = none;
+    missing.ctx->set<Mesh>("mesh", std::shared_ptr<const Mesh>(mesh));
+    REQUIRE_NOTHROW(missing.fire());
+    const auto m2 = missing.ctx->out<std::string>("metrics");
+    REQUIRE(m2.size() == 1);
+    const json j2 = json::parse(*m2[0]);
+    CHECK(!j2.contains("truth"));
+    CHECK(j2["volume_ml"].get<double>() == Approx(j["volume_ml"].get<double>()));
+    missing.node->finish(*missing.ctx);
+    if (with_out) {
+      const json r2 = json::parse(test::read_text(none / "metrics.json"));
+      CHECK(!r2["summary"].contains("truth_ef_percent"));
+      CHECK(r2["summary"].contains("edv_ml"));
+    }
+  }
+  // A truth.json in --out that does not fit the meshes (another run's): a warning, no figures.
+  {
+    auto stale = test::make_node("meshing.MeshMetrics", {{"truth_from_out", true}});
+    stale.ctx->out_dir_ = dir;
+    Mesh other = *mesh;
+    other.phase_count = 7;
+    stale.ctx->set<Mesh>("mesh", std::make_shared<const Mesh>(other));
+    REQUIRE_NOTHROW(stale.fire());
+    const json j3 = json::parse(*stale.ctx->out<std::string>("metrics").at(0));
+    CHECK(!j3.contains("truth"));
+    std::string warned;
+    for (const auto& w : stale.ctx->warnings) warned += w;
+    CHECK_THAT(warned, Catch::Contains("not these images' truth"));
+  }
+  // A truth file named explicitly must exist.
+  REQUIRE_THROWS_WITH(
+      test::make_node("meshing.MeshMetrics", {{"truth", (dir / "absent.json").string()}}),
+      Catch::Contains("absent.json") && Catch::Contains("cannot be opened"));
   auto strict = test::make_node("meshing.MeshMetrics", {{"require_closed", true}});
   Mesh open = *mesh;
   open.triangles.pop_back();
