@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cctype>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -329,6 +330,13 @@ bool apply_sets(Graph& g, const std::vector<std::string>& sets, const std::strin
     }
     try {
       n->params[param] = param_value_from_text(*pd, value);
+      // A path typed on the command line is relative to the shell's current directory (paths in
+      // the graph file stay relative to the graph's folder).
+      if (pd->type == ParamType::Path) {
+        std::error_code ec;
+        const auto cwd = std::filesystem::current_path(ec);
+        if (!ec) n->path_base[param] = cwd;
+      }
     } catch (const std::exception& e) {
       std::cerr << "--set " << s << ": param '" << param << "' of node '" << node << "' is "
                 << to_string(pd->type) << ": " << e.what() << "\n";

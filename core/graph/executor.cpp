@@ -1056,6 +1056,7 @@ Executor::Executor(const Graph& graph, RunOptions options) : impl_(std::make_uni
     n->decl = reg.find(inst.type);
     n->node = n->decl->factory();
     n->params = Params(*n->decl, inst.params, graph.base_dir());
+    for (const auto& [name, dir] : inst.path_base) n->params.set_path_base(name, dir);
     n->skip_errors = n->decl->find_param(kOnErrorParam) != nullptr &&
                      n->params.get_enum(kOnErrorParam) == "skip";
     const std::size_t n_in = n->decl->inputs.size();

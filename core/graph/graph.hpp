@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -30,6 +31,10 @@ struct NodeInstance {
   json ui = json::object();      // editor data (position ...), kept verbatim
   std::string doc;               // optional note on this node in this graph
   int json_index = -1;           // position in the file's "nodes" array, -1 if made in code
+  /// Path params whose relative value resolves against another folder than the graph file's:
+  /// values given with `cathflow run --set` resolve against the shell's current directory.
+  /// Not saved with the graph.
+  std::map<std::string, std::filesystem::path> path_base;
 };
 
 struct Link {

@@ -224,8 +224,14 @@ std::string Params::get_string(std::string_view name) const {
 }
 std::filesystem::path Params::get_path(std::string_view name) const {
   std::filesystem::path p = raw(name).get<std::string>();
-  if (p.empty() || p.is_absolute() || base_dir_.empty()) return p;
+  if (p.empty() || p.is_absolute()) return p;
+  if (const auto it = path_base_.find(name); it != path_base_.end() && !it->second.empty())
+    return (it->second / p).lexically_normal();
+  if (base_dir_.empty()) return p;
   return (base_dir_ / p).lexically_normal();
+}
+void Params::set_path_base(const std::string& name, std::filesystem::path dir) {
+  path_base_[name] = std::move(dir);
 }
 std::string Params::get_enum(std::string_view name) const {
   return raw(name).get<std::string>();

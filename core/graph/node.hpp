@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -159,8 +160,12 @@ class Params {
   std::int64_t get_int(std::string_view name) const;
   double get_float(std::string_view name) const;
   std::string get_string(std::string_view name) const;
-  /// A path param, resolved against the graph file's folder when relative. Empty stays empty.
+  /// A path param, resolved against the graph file's folder when relative (or against the folder
+  /// set_path_base() gave for it: `--set` values resolve against the current directory). Empty
+  /// stays empty.
   std::filesystem::path get_path(std::string_view name) const;
+  /// Relative values of path param `name` resolve against `dir` instead of base_dir().
+  void set_path_base(const std::string& name, std::filesystem::path dir);
   std::string get_enum(std::string_view name) const;
   Vec3 get_vec3(std::string_view name) const;
   /// True when the graph gave the param explicitly (not its default).
@@ -173,6 +178,7 @@ class Params {
   json values_ = json::object();
   json explicit_ = json::object();
   std::filesystem::path base_dir_;
+  std::map<std::string, std::filesystem::path, std::less<>> path_base_;
 };
 
 // ---------------------------------------------------------------------------------------------

@@ -187,3 +187,34 @@ TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with 
   REQUIRE(bad.exit_code == 2);
   REQUIRE_THAT(bad.output, Catch::Contains("need --live"));
 }
+
+TEST_CASE(
+    "run --set: a relative path resolves against the current directory, paths in the graph "
+    "file against the graph's folder") {
+  auto dir = temp_dir("cli_set_paths");
+  std::filesystem::create_directories(dir / "graphs");
+  std::filesystem::create_directories(dir / "shell");
+  const auto graph = dir / "graphs" / "g.json";
+  // report.PlanReport checks its truth file when it configures, naming the path it resolved.
+  std::ofstream(graph) << R"({"format": "cathflow-graph", "version": 1,
+    "nodes": [{"id": "r", "type": "report.PlanReport", "params": {"truth": "in_graph.json"}}],
+    "links": []})";
+  const std::string exe = shell_quote((binary_dir() / "bin" / "cathflow").string());
+  const std::string in_shell = "cd " + shell_quote((dir / "shell").string()) + " && " + exe +
+                               " run " + shell_quote(graph.string());
+  auto from_graph = run_command(in_shell);
+  INFO(from_graph.output);
+  CHECK(from_graph.exit_code != 0);
+  CHECK_THAT(from_graph.output,
+             Catch::Contains((dir / "graphs" / "in_graph.json").lexically_normal().string()));
+  auto from_set = run_command(in_shell + " --set r.truth=sub/typed.json");
+  INFO(from_set.output);
+  CHECK(from_set.exit_code != 0);
+  CHECK_THAT(from_set.output,
+             Catch::Contains((dir / "shell" / "sub" / "typed.json").lexically_normal().string()));
+  CHECK(from_set.output.find((dir / "graphs" / "sub").string()) == std::string::npos);
+  // An absolute path stays as it is.
+  auto absolute =
+      run_command(in_shell + " --set r.truth=" + shell_quote((dir / "elsewhere.json").string()));
+  CHECK_THAT(absolute.output, Catch::Contains((dir / "elsewhere.json").string()));
+}
