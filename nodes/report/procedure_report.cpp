@@ -38,59 +38,6 @@ json goal(std::string id, std::string what, double value, std::string goal_text,
               {"pass", pass}};
 }
 
-std::string html_escape(const std::string& s) {
-  std::string r;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        r += "&amp;";
-        break;
-      case '<':
-        r += "&lt;";
-        break;
-      case '>':
-        r += "&gt;";
-        break;
-      case '"':
-        r += "&quot;";
-        break;
-      default:
-        r += c;
-    }
-  }
-  return r;
-}
-
-std::string base64(const std::string& in) {
-  static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  std::size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const unsigned v = (static_cast<unsigned char>(in[i]) << 16) |
-                       (static_cast<unsigned char>(in[i + 1]) << 8) |
-                       static_cast<unsigned char>(in[i + 2]);
-    out += k[(v >> 18) & 63];
-    out += k[(v >> 12) & 63];
-    out += k[(v >> 6) & 63];
-    out += k[v & 63];
-  }
-  if (i + 1 == in.size()) {
-    const unsigned v = static_cast<unsigned char>(in[i]) << 16;
-    out += k[(v >> 18) & 63];
-    out += k[(v >> 12) & 63];
-    out += "==";
-  } else if (i + 2 == in.size()) {
-    const unsigned v =
-        (static_cast<unsigned char>(in[i]) << 16) | (static_cast<unsigned char>(in[i + 1]) << 8);
-    out += k[(v >> 18) & 63];
-    out += k[(v >> 12) & 63];
-    out += k[(v >> 6) & 63];
-    out += '=';
-  }
-  return out;
-}
-
 std::string fmt(double v, int digits = 1) {
   char b[64];
   std::snprintf(b, sizeof b, "%.*f", digits, v);
@@ -172,6 +119,59 @@ struct Chart {
 const cv::Scalar kColours[] = {{200, 90, 20}, {30, 120, 230}, {40, 160, 60}, {150, 60, 170}};
 
 }  // namespace
+
+std::string html_escape(const std::string& s) {
+  std::string r;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        r += "&amp;";
+        break;
+      case '<':
+        r += "&lt;";
+        break;
+      case '>':
+        r += "&gt;";
+        break;
+      case '"':
+        r += "&quot;";
+        break;
+      default:
+        r += c;
+    }
+  }
+  return r;
+}
+
+std::string base64(const std::string& in) {
+  static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  std::size_t i = 0;
+  for (; i + 2 < in.size(); i += 3) {
+    const unsigned v = (static_cast<unsigned char>(in[i]) << 16) |
+                       (static_cast<unsigned char>(in[i + 1]) << 8) |
+                       static_cast<unsigned char>(in[i + 2]);
+    out += k[(v >> 18) & 63];
+    out += k[(v >> 12) & 63];
+    out += k[(v >> 6) & 63];
+    out += k[v & 63];
+  }
+  if (i + 1 == in.size()) {
+    const unsigned v = static_cast<unsigned char>(in[i]) << 16;
+    out += k[(v >> 18) & 63];
+    out += k[(v >> 12) & 63];
+    out += "==";
+  } else if (i + 2 == in.size()) {
+    const unsigned v =
+        (static_cast<unsigned char>(in[i]) << 16) | (static_cast<unsigned char>(in[i + 1]) << 8);
+    out += k[(v >> 18) & 63];
+    out += k[(v >> 12) & 63];
+    out += k[(v >> 6) & 63];
+    out += '=';
+  }
+  return out;
+}
 
 json rpeak_figures(const std::vector<RPeak>& detected, const std::vector<RPeak>& truth,
                    double window_s, double learning_s) {
@@ -401,7 +401,24 @@ json build_report(const ReportInputs& in) {
                          ">= 25 deg", ang >= 25));
   }
   r["surfaces"] = surf;
+  // The path feeding the overlay: the one whose meshes the overlay got (same triangles in every
+  // phase), else the param.
   r["overlay_mesh_path"] = in.overlay_path;
+  r["overlay_mesh_path_from"] = "param overlay_path";
+  if (!in.overlay_triangles.empty())
+    for (const auto& path : in.paths) {
+      if (path.phases.size() != in.overlay_triangles.size()) continue;
+      bool same = true;
+      std::size_t k = 0;
+      for (const auto& [i, m] : path.phases)
+        same = same && m.value("triangles", -1.0) == static_cast<double>(in.overlay_triangles[k++]);
+      if (same) {
+        r["overlay_mesh_path"] = path.name == "mc_decimated" ? "marching_cubes" : path.name;
+        r["overlay_mesh_path_from"] = "the series the overlay received";
+        break;
+      }
+    }
+  r["patient"] = in.patient;
 
   // --- Registration -------------------------------------------------------------------------
   json reg = json::object();
@@ -427,6 +444,13 @@ json build_report(const ReportInputs& in) {
                          p95 <= 250));
   }
   r["rpeaks"] = rp;
+  if (!in.ecg_mv.empty())
+    r["ecg"] = json{
+        {"lead", in.ecg_lead},
+        {"samples_shown", in.ecg_mv.size()},
+        {"seconds_shown",
+         round_to(static_cast<double>(in.ecg_time_ns.back() - in.ecg_time_ns.front()) / 1e9, 3)},
+        {"figure", "the ECG strip with the detected R-peaks (report.html)"}};
   json ph = phase_agreement(in.phase_computed, in.phase_true, in.rpeaks_truth);
   if (!ph.is_null())
     goals.push_back(goal("cardiac_phase.exact", "frames given the right cardiac phase (%)",
@@ -568,6 +592,109 @@ std::string encode_png(const Image2D& img) {
   return std::string(buf.begin(), buf.end());
 }
 
+std::string ecg_strip_svg(const ReportInputs& in) {
+  if (in.ecg_mv.empty() || in.ecg_time_ns.size() != in.ecg_mv.size()) return "";
+  const int W = 960, H = 220, L = 50, R = 20, T = 20, B = 40;
+  const int pw = W - L - R, ph = H - T - B;
+  const std::int64_t t0 = in.ecg_time_ns.front(), t1 = std::max(in.ecg_time_ns.back(), t0 + 1);
+  float lo = *std::min_element(in.ecg_mv.begin(), in.ecg_mv.end());
+  float hi = *std::max_element(in.ecg_mv.begin(), in.ecg_mv.end());
+  if (!(hi > lo)) hi = lo + 1;
+  auto X = [&](std::int64_t t) { return L + static_cast<double>(t - t0) / (t1 - t0) * pw; };
+  auto Y = [&](double v) { return T + ph - (v - lo) / (hi - lo) * ph; };
+  std::ostringstream s;
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
+    << "\" viewBox=\"0 0 " << W << ' ' << H << "\" font-family=\"sans-serif\" font-size=\"11\">"
+    << "<rect width=\"" << W << "\" height=\"" << H << "\" fill=\"white\"/>"
+    << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << pw << "\" height=\"" << ph
+    << "\" fill=\"none\" stroke=\"#bbb\"/>\n";
+  const double secs = static_cast<double>(t1 - t0) / 1e9;
+  for (int i = 0; i <= static_cast<int>(secs); ++i) {
+    const double x = L + i / secs * pw;
+    s << "<line x1=\"" << fmt(x, 1) << "\" x2=\"" << fmt(x, 1) << "\" y1=\"" << T << "\" y2=\""
+      << T + ph << "\" stroke=\"#f0d0d0\"/><text x=\"" << fmt(x, 1) << "\" y=\"" << T + ph + 14
+      << "\" text-anchor=\"middle\">" << i << " s</text>\n";
+  }
+  // The trace, at most two points (min, max) per pixel column.
+  s << "<polyline fill=\"none\" stroke=\"#222\" stroke-width=\"1\" points=\"";
+  std::size_t i = 0;
+  while (i < in.ecg_mv.size()) {
+    const int col = static_cast<int>(X(in.ecg_time_ns[i]));
+    float a = in.ecg_mv[i], b = in.ecg_mv[i];
+    std::size_t j = i;
+    while (j < in.ecg_mv.size() && static_cast<int>(X(in.ecg_time_ns[j])) == col) {
+      a = std::min(a, in.ecg_mv[j]);
+      b = std::max(b, in.ecg_mv[j]);
+      ++j;
+    }
+    s << col << ',' << fmt(Y(a), 1) << ' ' << col << ',' << fmt(Y(b), 1) << ' ';
+    i = j;
+  }
+  s << "\"/>\n";
+  auto value_at = [&](std::int64_t t) {
+    const auto it = std::lower_bound(in.ecg_time_ns.begin(), in.ecg_time_ns.end(), t);
+    const std::size_t k = std::min<std::size_t>(it - in.ecg_time_ns.begin(), in.ecg_mv.size() - 1);
+    return in.ecg_mv[k];
+  };
+  for (const auto& p : in.rpeaks_truth)
+    if (p.time_ns >= t0 && p.time_ns <= t1)
+      s << "<line class=\"rpeak_truth\" x1=\"" << fmt(X(p.time_ns), 1) << "\" x2=\""
+        << fmt(X(p.time_ns), 1) << "\" y1=\"" << T + ph - 12 << "\" y2=\"" << T + ph
+        << "\" stroke=\"#777\" stroke-width=\"2\"/>\n";
+  int shown = 0;
+  for (const auto& p : in.rpeaks)
+    if (p.time_ns >= t0 && p.time_ns <= t1) {
+      ++shown;
+      s << "<circle class=\"rpeak\" cx=\"" << fmt(X(p.time_ns), 1) << "\" cy=\""
+        << fmt(Y(value_at(p.time_ns)), 1) << "\" r=\"4\" fill=\"none\" stroke=\"#c62828\" "
+        << "stroke-width=\"2\"/>\n";
+    }
+  s << "<text x=\"" << L << "\" y=\"13\">ECG " << html_escape(in.ecg_lead) << " (mV), " << shown
+    << " detected R-peaks (red circles)"
+    << (in.rpeaks_truth.empty() ? "" : ", true R-peaks (grey ticks)") << "</text></svg>\n";
+  return s.str();
+}
+
+namespace {
+
+// A JSON object as a two-column table (nested objects as dotted keys).
+void kv_rows(const json& j, const std::string& prefix, std::ostringstream& h) {
+  for (const auto& [k, v] : j.items()) {
+    const std::string key = prefix.empty() ? k : prefix + "." + k;
+    if (v.is_object()) {
+      kv_rows(v, key, h);
+      continue;
+    }
+    std::string text;
+    if (v.is_number_float())
+      text = fmt(v.get<double>(), std::abs(v.get<double>()) >= 100 ? 1 : 3);
+    else if (v.is_string())
+      text = v.get<std::string>();
+    else
+      text = v.dump();
+    h << "<tr><td>" << html_escape(key) << "</td><td>" << html_escape(text) << "</td></tr>\n";
+  }
+}
+
+void kv_table(const json& j, std::ostringstream& h, const char* empty_text) {
+  if (!j.is_object() || j.empty()) {
+    h << "<p>" << empty_text << "</p>\n";
+    return;
+  }
+  json rows = j;
+  std::string note;
+  if (rows.contains("note") && rows["note"].is_string()) {
+    note = rows["note"].get<std::string>();
+    rows.erase("note");
+  }
+  h << "<table><tr><th>figure</th><th>value</th></tr>\n";
+  kv_rows(rows, "", h);
+  h << "</table>\n";
+  if (!note.empty()) h << "<p>" << html_escape(note) << "</p>\n";
+}
+
+}  // namespace
+
 std::vector<std::filesystem::path> write_report(const std::filesystem::path& dir,
                                                 const ReportInputs& in, const json& report) {
   std::vector<std::filesystem::path> written;
@@ -610,6 +737,20 @@ std::vector<std::filesystem::path> write_report(const std::filesystem::path& dir
        "figure{margin:1em 0}img{max-width:100%;border:1px solid #ddd}"
        "figcaption{font-size:90%;color:#555}</style></head><body>\n";
   h << "<h1>cathflow procedure report</h1>\n";
+  if (report.contains("patient") && report["patient"].is_object()) {
+    const json& pa = report["patient"];
+    auto f = [&](const char* k) { return html_escape(pa.value(k, std::string())); };
+    if (pa.value("source", std::string()) == "DICOM")
+      h << "<p class=\"source\">Built from <b>patient data</b> (DICOM).</p>\n";
+    else
+      h << "<p class=\"source\">Built from the <b>built-in phantom</b>.</p>\n";
+    h << "<table class=\"patient\"><tr><th>patient name</th><td>" << f("name")
+      << "</td></tr><tr><th>patient id</th><td>" << f("id")
+      << "</td></tr><tr><th>study date</th><td>" << f("study_date")
+      << "</td></tr><tr><th>study description</th><td>" << f("study_description")
+      << "</td></tr><tr><th>series description</th><td>" << f("series_description")
+      << "</td></tr></table>\n";
+  }
   h << "<p>From cine MRI to an ECG-synchronised X-ray overlay: per-phase meshes, their accuracy "
        "against the phantom's analytic truth, registration, R-peak detection, cardiac-phase "
        "agreement and timing. The mesh path feeding the overlay: <b>"
@@ -679,11 +820,19 @@ std::vector<std::filesystem::path> write_report(const std::filesystem::path& dir
     for (const auto& f : in.figures) img_tag(f.id);
   }
   // Registration, ECG, phase, overlay.
-  h << "<h2>Registration</h2><pre>" << html_escape(report["registration"].dump(2)) << "</pre>\n";
-  h << "<h2>R-peak detection</h2><pre>" << html_escape(report["rpeaks"].dump(2)) << "</pre>\n";
-  h << "<h2>Cardiac phase per X-ray frame</h2><pre>" << html_escape(report["cardiac_phase"].dump(2))
-    << "</pre>\n";
-  h << "<h2>Overlay</h2><pre>" << html_escape(report["overlay"].dump(2)) << "</pre>\n";
+  h << "<h2>Registration</h2>\n";
+  kv_table(report["registration"], h, "No registration figures arrived.");
+  h << "<h2>R-peak detection</h2>\n";
+  if (const std::string svg = ecg_strip_svg(in); !svg.empty())
+    h << "<figure>" << svg << "<figcaption>The first "
+      << fmt(report["ecg"]["seconds_shown"].get<double>(), 1)
+      << " s of the ECG with the R-peaks the detector found.</figcaption></figure>\n";
+  kv_table(report["rpeaks"], h, "No R-peaks arrived.");
+  h << "<h2>Cardiac phase per X-ray frame</h2>\n";
+  kv_table(report["cardiac_phase"], h,
+           "No true cardiac phase to compare with (only synthetic X-ray has one).");
+  h << "<h2>Overlay</h2>\n";
+  kv_table(report["overlay"], h, "No overlay timing (no render.Overlay node ran).");
   h << "<h2>Time per node</h2><table><tr><th>node</th><th>type</th><th>calls</th><th>total "
        "(ms)</th><th>max (ms)</th><th>errors</th></tr>\n";
   for (const auto& n : report["nodes"])

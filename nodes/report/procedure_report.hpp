@@ -51,6 +51,16 @@ struct ReportInputs {
   std::string overlay_node;  // node id whose timing is the overlay's
   double rpeak_match_window_s = 0.150;
   double rpeak_learning_s = 2.5;  // beats before this (detector learning) leave latency stats out
+  // Who the images show (report.json `patient`, the HTML header): {source ("DICOM", "phantom"),
+  // name, id, study_date, study_description, series_description}; null when unknown.
+  json patient;
+  // Triangles per phase of the mesh series that fed the overlay: the overlay's path is the one
+  // whose metrics have exactly these counts (overrides overlay_path). Empty: use overlay_path.
+  std::vector<std::size_t> overlay_triangles;
+  // The start of the ECG (first lead) for the strip with the R-peaks: times on the run clock.
+  std::vector<std::int64_t> ecg_time_ns;
+  std::vector<float> ecg_mv;
+  std::string ecg_lead;
 };
 
 /// R-peak detection figures against truth: TP, FP, FN, sensitivity, positive predictivity (in %)
@@ -70,6 +80,9 @@ json phase_agreement(const std::map<std::int64_t, CardiacPhase>& computed,
 /// rpeaks, cardiac_phase, overlay, nodes, goals: [{id, what, value, goal, pass}], figures}.
 json build_report(const ReportInputs& in);
 
+/// The ECG strip (SVG): the samples in `in` with the detected R-peaks (and the true ones).
+std::string ecg_strip_svg(const ReportInputs& in);
+
 /// Plots (RGB, 8-bit): LV volume over the cardiac cycle (truth and each path), and the
 /// triangles / mean surface error per path.
 Image2D plot_volume_curve(const json& report);
@@ -82,5 +95,9 @@ std::vector<std::filesystem::path> write_report(const std::filesystem::path& dir
 
 /// PNG bytes of an image (1, 3 or 4 channels, RGB order).
 std::string encode_png(const Image2D& img);
+
+/// Text made safe for HTML (& < > "), and bytes as base64 (for data: URIs).
+std::string html_escape(const std::string& s);
+std::string base64(const std::string& in);
 
 }  // namespace cathflow::report

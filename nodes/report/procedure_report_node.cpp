@@ -15,7 +15,9 @@
 #include "core/graph/node.hpp"
 #include "core/types/geometry.hpp"
 #include "core/types/image.hpp"
+#include "core/types/mesh.hpp"
 #include "core/types/signals.hpp"
+#include "core/types/volume.hpp"
 #include "nodes/report/procedure_report.hpp"
 
 namespace cathflow {
@@ -58,9 +60,22 @@ class ProcedureReport final : public Node {
         .optional_input("figure_3", "Image2D", "a third figure (as figure_1)")
         .optional_input("figure_4", "Image2D", "a fourth figure (as figure_1)")
         .optional_input("overlay", "Image2D", "overlay frames; key frames are kept (`keyframes`)")
+        .optional_input("cine", "Volume",
+                        "the cine MRI (any phase): the header names the patient (name, id, study "
+                        "date, series description) exactly as the DICOM has them")
+        .optional_input("overlay_series", "MeshSeries",
+                        "the mesh series the overlay got (meshing.SelectSeries' output): the "
+                        "report names the path whose meshes these are, whatever overlay_path says")
+        .optional_input("ecg", "EcgSamples",
+                        "the ECG the R-peaks were detected on: its start is drawn as a strip with "
+                        "the R-peaks (`ecg_strip_s`)")
         .param(ParamDecl::choice("overlay_path", "delaunay",
                                  {"delaunay", "marching_cubes", "serial_sections"},
-                                 "which mesh path feeds the overlay (stated in the report)"))
+                                 "which mesh path feeds the overlay (stated in the report when "
+                                 "input overlay_series is not linked)"))
+        .param(ParamDecl::real("ecg_strip_s", 10, "seconds of ECG drawn in the report")
+                   .range(0.5, 600)
+                   .with_unit("s"))
         .param(ParamDecl::string("overlay_node", "overlay",
                                  "id of the render.Overlay node whose timing the report shows"))
         .param(ParamDecl::string("captions", "",
@@ -92,6 +107,7 @@ class ProcedureReport final : public Node {
     in_.rpeak_match_window_s = p.get_float("rpeak_window_ms") / 1e3;
     in_.rpeak_learning_s = p.get_float("rpeak_learning_s");
     truth_ = p.get_path("truth");
+    ecg_strip_s_ = p.get_float("ecg_strip_s");
     std::stringstream ss(p.get_string("captions"));
     std::string item;
     while (std::getline(ss, item, '|')) {
@@ -209,6 +225,29 @@ class ProcedureReport final : public Node {
       f.caption = cap != captions_.end() ? cap->second : id;
       f.image = *m.as<Image2D>();
       figures_[input] = std::move(f);  // the last image of each figure input
+    } else if (input == "cine") {
+      const CineInfo& c = m.as<Volume>()->cine;
+      const bool phantom = c.manufacturer == "cathflow";
+      in_.patient = report::json{{"source", phantom ? "phantom" : "DICOM"},
+                                 {"name", c.patient_name},
+                                 {"id", c.patient_id},
+                                 {"study_date", c.study_date},
+                                 {"study_description", c.study_description},
+                                 {"series_description", c.series_description}};
+    } else if (input == "overlay_series") {
+      in_.overlay_triangles.clear();
+      for (const auto& mesh : m.as<MeshSeries>()->phases)
+        in_.overlay_triangles.push_back(mesh ? mesh->triangles.size() : 0);
+    } else if (input == "ecg") {
+      const auto e = m.as<EcgSamples>();
+      if (e->samples.empty() || e->samples[0].empty() || !(e->sample_rate_hz > 0)) return;
+      if (in_.ecg_lead.empty()) in_.ecg_lead = e->leads.empty() ? "lead 1" : e->leads[0];
+      const auto limit = static_cast<std::size_t>(ecg_strip_s_ * e->sample_rate_hz);
+      for (std::size_t i = 0; i < e->samples[0].size() && in_.ecg_mv.size() < limit; ++i) {
+        in_.ecg_time_ns.push_back(
+            e->t0_ns + static_cast<std::int64_t>(static_cast<double>(i) * 1e9 / e->sample_rate_hz));
+        in_.ecg_mv.push_back(e->samples[0][i]);
+      }
     } else if (input == "overlay") {
       const std::int64_t k = overlay_count_++;
       if (k % keyframe_every_ == 0 && kept_keyframes_ < keyframes_) {
@@ -231,6 +270,7 @@ class ProcedureReport final : public Node {
   std::map<std::string, report::Figure> figures_;  // by input (figure_1 .. figure_4)
   std::vector<report::Figure> keyframes_taken_;
   std::filesystem::path truth_;
+  double ecg_strip_s_ = 10;
   int keyframes_ = 4, kept_keyframes_ = 0;
   std::int64_t keyframe_every_ = 60, overlay_count_ = 0;
 };

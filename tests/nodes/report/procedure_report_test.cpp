@@ -4,10 +4,13 @@
 #include "nodes/report/procedure_report.hpp"
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/phantom/phantom_model.hpp"
+#include "core/types/mesh.hpp"
+#include "core/types/volume.hpp"
 #include "support/node_harness.hpp"
 #include "support/test_support.hpp"
 
@@ -213,4 +216,79 @@ TEST_CASE("report.ProcedureReport refuses malformed metrics and captions, naming
   t.ctx->set_input("delaunay_metrics", m);
   REQUIRE_THROWS_WITH(t.fire(), Catch::Contains("delaunay_metrics") &&
                                     Catch::Contains("metrics_dl") && Catch::Contains("volume_ml"));
+}
+
+TEST_CASE(
+    "report.ProcedureReport: tables not JSON, an ECG strip with the R-peaks, the patient "
+    "header, and the overlay's path from the series it got") {
+  const auto dir = test::temp_dir("procedure_report_tables");
+  phantom::PhantomOptions o;
+  o.phases = 20;
+  const phantom::HeartModel h(o);
+  auto t = test::make_node("report.ProcedureReport",
+                           json{{"overlay_path", "delaunay"}, {"ecg_strip_s", 3}});
+  t.ctx->out_dir_ = dir;
+  // Two paths with different triangle counts; the overlay got the serial-section meshes.
+  auto series = std::make_shared<MeshSeries>();
+  for (int i = 0; i < 20; ++i) {
+    t.ctx->set<std::string>("delaunay_metrics", std::make_shared<const std::string>(
+                                                    metrics(h, i, 1.0, 1200, 0.25).dump()));
+    t.fire();
+    t.ctx->set<std::string>("serial_metrics", std::make_shared<const std::string>(
+                                                  metrics(h, i, 1.0, 3000 + i, 0.4).dump()));
+    t.fire();
+    auto m = std::make_shared<Mesh>();
+    m->triangles.resize(static_cast<std::size_t>(3000 + i));
+    series->phases.push_back(m);
+  }
+  t.ctx->set<MeshSeries>("overlay_series", series);
+  t.fire();
+  // Patient images: the header names the patient exactly as the DICOM does.
+  auto vol = std::make_shared<Volume>();
+  vol->cine.patient_name = "SCD0000101";
+  vol->cine.patient_id = "SCD0000101";
+  vol->cine.study_date = "20120000";
+  vol->cine.series_description = "CINE^SAX";
+  vol->cine.manufacturer = "GE MEDICAL SYSTEMS";
+  t.ctx->set<Volume>("cine", std::shared_ptr<const Volume>(vol));
+  t.fire();
+  // 5 s of ECG at 250 Hz in blocks of 0.5 s; only the first 3 s are drawn.
+  for (int b = 0; b < 10; ++b) {
+    auto e = std::make_shared<EcgSamples>();
+    e->sample_rate_hz = 250;
+    e->t0_ns = static_cast<std::int64_t>(b * 0.5e9);
+    e->leads = {"MLII"};
+    e->samples.resize(1);
+    for (int i = 0; i < 125; ++i)
+      e->samples[0].push_back(static_cast<float>(std::sin(0.05 * (b * 125 + i))));
+    t.ctx->set<EcgSamples>("ecg", std::shared_ptr<const EcgSamples>(e));
+    t.fire();
+  }
+  for (int i = 0; i < 5; ++i) {
+    t.ctx->set<RPeak>("rpeaks", std::make_shared<const RPeak>(peak(0.2 + i * 0.8)));
+    t.fire();
+  }
+  t.ctx->set<double>("registration_rms_mm", std::make_shared<const double>(0.8));
+  t.fire();
+  t.node->finish(*t.ctx);
+  const json r = json::parse(test::read_text(dir / "report.json"));
+  CHECK(r["overlay_mesh_path"] == "serial_sections");
+  CHECK(r["patient"]["name"] == "SCD0000101");
+  CHECK(r["patient"]["source"] == "DICOM");
+  CHECK(r["ecg"]["samples_shown"] == 750);
+  CHECK(r["ecg"]["lead"] == "MLII");
+  const std::string html = test::read_text(dir / "report.html");
+  CHECK(html.find("<pre>") == std::string::npos);
+  CHECK_THAT(html, Catch::Contains("patient data") && Catch::Contains("SCD0000101") &&
+                       Catch::Contains("20120000") && Catch::Contains("CINE^SAX"));
+  CHECK_THAT(html, Catch::Contains("feeding the overlay: <b>serial_sections</b>"));
+  CHECK_THAT(html, Catch::Contains("<td>fiducial_rms_mm</td><td>0.800</td>"));
+  CHECK_THAT(html, Catch::Contains("<td>detected</td><td>5</td>"));
+  // The strip: 3 s shown, the 4 R-peaks within them circled.
+  std::size_t circles = 0;
+  for (std::size_t at = html.find("class=\"rpeak\""); at != std::string::npos;
+       at = html.find("class=\"rpeak\"", at + 1))
+    ++circles;
+  CHECK(circles == 4);
+  CHECK_THAT(html, Catch::Contains("ECG MLII (mV), 4 detected R-peaks"));
 }
