@@ -48,6 +48,7 @@ struct ContourStack {
   int phase_index = 0;
   int phase_count = 1;
   double trigger_time_ms = 0;
+  double nominal_interval_ms = 0;  // RR interval of the acquisition (from the volume), 0 = unknown
 };
 
 }  // namespace cathflow

@@ -58,7 +58,8 @@ class SerialSectionSurface final : public Node {
                                   "the neighbour slice (off: such branches are bridged to "
                                   "whatever the tetrahedrisation joins them to)"))
         .param(ParamDecl::real("nominal_interval", 0.0,
-                               "RR interval stamped on the meshes (0 = unknown)")
+                               "RR interval stamped on the meshes; 0 = the contours' own (the "
+                               "volume's NominalInterval (0018,1062), carried by the snakes)")
                    .range(0, 10000)
                    .with_unit("ms"))
         .parallel();
@@ -85,7 +86,7 @@ class SerialSectionSurface final : public Node {
     } catch (const std::exception& e) {
       throw std::runtime_error("input 'contours', " + phase + ": " + e.what());
     }
-    m.nominal_interval_ms = interval_ms_;
+    if (interval_ms_ > 0) m.nominal_interval_ms = interval_ms_;
     char buf[300];
     std::snprintf(
         buf, sizeof buf,

@@ -843,6 +843,7 @@ Mesh serial_section_surface(const ContourStack& stack, const SerialSectionOption
   m.phase_index = stack.phase_index;
   m.phase_count = stack.phase_count;
   m.trigger_time_ms = stack.trigger_time_ms;
+  m.nominal_interval_ms = stack.nominal_interval_ms;
   if (report) *report = std::move(rep);
   return m;
 }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
@@ -266,6 +267,24 @@ bool patient_to_voxel(const VolumeGeometry& g, const Vec3& p, std::array<int, 3>
 
 double voxel_volume_ml(const VolumeGeometry& g) {
   return g.spacing[0] * g.spacing[1] * g.spacing[2] / 1000.0;
+}
+
+std::string volume_bounds_text(const VolumeGeometry& g) {
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  const double e[3] = {double(std::max(0, g.size[0] - 1)), double(std::max(0, g.size[1] - 1)),
+                       double(std::max(0, g.size[2] - 1))};
+  for (int c = 0; c < 8; ++c) {
+    const Vec3 p = g.to_patient({c & 1 ? e[0] : 0.0, c & 2 ? e[1] : 0.0, c & 4 ? e[2] : 0.0});
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  const Vec3 m = g.to_patient({e[0] / 2, e[1] / 2, e[2] / 2});
+  char b[320];
+  std::snprintf(b, sizeof b,
+                "the volume spans x %.1f..%.1f, y %.1f..%.1f, z %.1f..%.1f mm (patient LPS, voxel "
+                "centres; centre (%.1f, %.1f, %.1f) mm; %d x %d x %d voxels)",
+                lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, m.x, m.y, m.z, g.size[0], g.size[1], g.size[2]);
+  return b;
 }
 
 }  // namespace cathflow::segmentation

@@ -62,4 +62,8 @@ bool patient_to_voxel(const VolumeGeometry& g, const Vec3& p, std::array<int, 3>
 /// Volume of one voxel in ml.
 double voxel_volume_ml(const VolumeGeometry& g);
 
+/// Where a volume lies, for messages about seeds and ROIs: "the volume spans x a..b, y c..d,
+/// z e..f mm (patient LPS, voxel centres; centre (x, y, z) mm; N x M x K voxels)".
+std::string volume_bounds_text(const VolumeGeometry& g);
+
 }  // namespace cathflow::segmentation

@@ -60,12 +60,15 @@ class Components final : public Node {
       char where[160];
       std::snprintf(where, sizeof where, "seed (%.1f, %.1f, %.1f) mm", seed_.x, seed_.y, seed_.z);
       if (!segmentation::patient_to_voxel(in->geom, seed_, ijk))
-        throw std::runtime_error(phase + ": " + where + " lies outside the volume");
+        throw std::runtime_error(phase + ": " + where + " lies outside the volume: " +
+                                 segmentation::volume_bounds_text(in->geom) +
+                                 " (run `cathflow dicom-info` for the series' bounds)");
       which = cc.id[in->geom.index(ijk[0], ijk[1], ijk[2])];
       if (which == 0)
         throw std::runtime_error(phase + ": " + where + " falls on background voxel (" +
                                  std::to_string(ijk[0]) + ", " + std::to_string(ijk[1]) + ", " +
-                                 std::to_string(ijk[2]) + "); expected a foreground voxel");
+                                 std::to_string(ijk[2]) + "); expected a foreground voxel (" +
+                                 segmentation::volume_bounds_text(in->geom) + ")");
     }
     std::string sizes;
     for (std::size_t n = 0; n < cc.sizes.size() && n < 5; ++n) {

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "core/graph/node.hpp"
+#include "nodes/segmentation/binary_ops.hpp"
 #include "nodes/segmentation/bspline_snake.hpp"
 #include "nodes/segmentation/snake_propagation.hpp"
 
@@ -134,6 +135,7 @@ ContourStack manual_contour_stack(const std::vector<ManualContourSpec>& specs, c
   st.phase_index = phase;
   st.phase_count = v.cine.phase_count;
   st.trigger_time_ms = v.cine.trigger_time_ms;
+  st.nominal_interval_ms = v.cine.nominal_interval_ms;
   std::map<int, ContourSlice> slices;
   const Mat4 to_index = inverse(g.index_to_patient);
   for (const auto& s : specs) {
@@ -148,17 +150,18 @@ ContourStack manual_contour_stack(const std::vector<ManualContourSpec>& specs, c
     }
     if (slice < 0 || slice >= g.size[2])
       throw std::invalid_argument(src + s.where + ": slice " + std::to_string(slice) +
-                                  " is out of range: expected 0.." + std::to_string(g.size[2] - 1));
+                                  " is out of range: expected 0.." + std::to_string(g.size[2] - 1) +
+                                  "; " + segmentation::volume_bounds_text(g));
     std::vector<Point2> px;
     for (std::size_t k = 0; k < s.points.size(); ++k) {
       const std::string what = src + s.where + ", point " + std::to_string(k);
       const Point2 q = s.patient ? patient_to_pixel(g, slice, s.points[k], what)
                                  : Point2{s.points[k].x, s.points[k].y};
       if (q.x < -0.5 || q.y < -0.5 || q.x > g.size[0] - 0.5 || q.y > g.size[1] - 0.5)
-        throw std::invalid_argument(what + ": pixel (" + num(q.x) + ", " + num(q.y) +
-                                    ") lies outside the " + std::to_string(g.size[0]) + "x" +
-                                    std::to_string(g.size[1]) + " image of slice " +
-                                    std::to_string(slice));
+        throw std::invalid_argument(
+            what + ": pixel (" + num(q.x) + ", " + num(q.y) + ") lies outside the " +
+            std::to_string(g.size[0]) + "x" + std::to_string(g.size[1]) + " image of slice " +
+            std::to_string(slice) + "; " + segmentation::volume_bounds_text(g));
       if (!px.empty() && std::hypot(q.x - px.back().x, q.y - px.back().y) < 1e-9)
         continue;  // repeated
       px.push_back(q);

@@ -9,6 +9,7 @@
 #include "core/graph/node.hpp"
 #include "core/types/contour.hpp"
 #include "core/types/volume.hpp"
+#include "nodes/segmentation/binary_ops.hpp"
 #include "nodes/segmentation/snake_propagation.hpp"
 
 namespace cathflow::snake {
@@ -41,6 +42,7 @@ class BSplineSnake final : public Node {
     out->phase_index = v->cine.phase_index;
     out->phase_count = v->cine.phase_count;
     out->trigger_time_ms = v->cine.trigger_time_ms;
+    out->nominal_interval_ms = v->cine.nominal_interval_ms;
     int flagged = 0;
     std::ostringstream warn;
     for (const auto& sl : init->slices) {
@@ -49,7 +51,8 @@ class BSplineSnake final : public Node {
       if (k < 0 || k >= v->geom.size[2])
         throw std::invalid_argument("input 'initial': slice " + std::to_string(k) +
                                     " is out of range: the volume has slices 0.." +
-                                    std::to_string(v->geom.size[2] - 1));
+                                    std::to_string(v->geom.size[2] - 1) + "; " +
+                                    segmentation::volume_bounds_text(v->geom));
       std::vector<SliceSnake> snakes;
       for (const auto& c : sl.contours) {
         SliceSnake s;

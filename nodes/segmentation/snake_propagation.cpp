@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "core/sys/parallel.hpp"
+#include "nodes/segmentation/binary_ops.hpp"
 
 namespace cathflow::snake {
 
@@ -118,7 +119,7 @@ Point2 patient_to_pixel(const VolumeGeometry& g, int slice, const Vec3& p,
     std::ostringstream os;
     os << what << ": the point (" << p.x << ", " << p.y << ", " << p.z << ") mm lies "
        << (ijk.z - slice) << " slice steps off the plane of slice " << slice
-       << " (expected within 0.5)";
+       << " (expected within 0.5); " << segmentation::volume_bounds_text(g);
     throw std::invalid_argument(os.str());
   }
   return {ijk.x, ijk.y};
@@ -585,6 +586,7 @@ PropagationResult propagate_snakes(const std::vector<std::shared_ptr<const Volum
     st.phase_index = p;
     st.phase_count = phases[p]->cine.phase_count > 0 ? phases[p]->cine.phase_count : np;
     st.trigger_time_ms = phases[p]->cine.trigger_time_ms;
+    st.nominal_interval_ms = phases[p]->cine.nominal_interval_ms;
     for (int s = 0; s < nz; ++s) {
       ContourSlice cs = empty_contour_slice(g, s);
       for (int l = 0; l < nl; ++l) {

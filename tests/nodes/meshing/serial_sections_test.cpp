@@ -374,9 +374,24 @@ TEST_CASE("meshing.SerialSectionSurface node: stamps the phase, reports, clear e
   CHECK(out[0]->phase_index == 3);
   CHECK(out[0]->phase_count == 20);
   CHECK(out[0]->trigger_time_ms == 123);
-  CHECK(out[0]->nominal_interval_ms == 857.0);
+  CHECK(out[0]->nominal_interval_ms == 857.0);  // the param, over the contours' own
   test::check_valid_surface(*out[0]);
   REQUIRE(h.ctx->warnings.size() == 1);
+  {
+    // With no param: the RR interval the contours carry from the volume (DICOM's
+    // NominalInterval), not 0.
+    ContourStack rr = cylinder(4, 32);
+    rr.nominal_interval_ms = 968;
+    auto d = test::make_node("meshing.SerialSectionSurface");
+    d.ctx->set<ContourStack>("contours", std::make_shared<const ContourStack>(rr));
+    d.node->process(*d.ctx);
+    CHECK(d.ctx->out<Mesh>("mesh").at(0)->nominal_interval_ms == 968.0);
+    st.nominal_interval_ms = 968;
+    auto e = test::make_node("meshing.SerialSectionSurface", json{{"nominal_interval", 857.0}});
+    e.ctx->set<ContourStack>("contours", std::make_shared<const ContourStack>(st));
+    e.node->process(*e.ctx);
+    CHECK(e.ctx->out<Mesh>("mesh").at(0)->nominal_interval_ms == 857.0);
+  }
   CHECK_THAT(h.ctx->warnings[0],
              Catch::Contains("slice 1 contour 1 ('bad')") && Catch::Contains("flagged"));
 

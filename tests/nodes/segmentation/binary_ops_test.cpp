@@ -144,12 +144,18 @@ TEST_CASE("connected components: sizes, order, 6 vs 26 connectivity, seeds in mm
   auto miss =
       test::make_node("segmentation.Components", {{"select", "seed"}, {"seed", {0.0, 5.0, 0.0}}});
   miss.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
-  REQUIRE_THROWS_WITH(miss.fire(),
-                      Catch::Contains("phase 1 of 2") && Catch::Contains("background"));
+  REQUIRE_THROWS_WITH(miss.fire(), Catch::Contains("phase 1 of 2") &&
+                                       Catch::Contains("background") &&
+                                       Catch::Contains("the volume spans x -10.0..8.0"));
   auto outside =
       test::make_node("segmentation.Components", {{"select", "seed"}, {"seed", {-50.0, 0.0, 0.0}}});
   outside.ctx->set<LabelVolume>("labels", std::shared_ptr<const LabelVolume>(in));
-  REQUIRE_THROWS_WITH(outside.fire(), Catch::Contains("outside the volume"));
+  // The message says where the volume is, in patient mm, so a user can pick a seed inside.
+  REQUIRE_THROWS_WITH(outside.fire(),
+                      Catch::Contains("outside the volume") &&
+                          Catch::Contains("the volume spans x -10.0..8.0, y 5.0..23.0, z "
+                                          "0.0..18.0 mm (patient LPS, voxel centres; centre "
+                                          "(-1.0, 14.0, 9.0) mm; 10 x 10 x 10 voxels)"));
   auto empty = std::make_shared<LabelVolume>(*in);
   std::fill(empty->labels.begin(), empty->labels.end(), 0);
   auto none = test::make_node("segmentation.Components");

@@ -88,6 +88,8 @@ TEST_CASE("SnakePropagation in a graph: phantom -> manual start -> one ContourSt
     const auto* st = static_cast<const ContourStack*>(rec.payload);
     REQUIRE(st);
     REQUIRE(st->phase_index == rec.set_index);
+    // The series' RR interval travels with the contours (on to the serial-section meshes).
+    CHECK(st->nominal_interval_ms == Approx(model.nominal_interval_ms()));
     seen[st->phase_index] = true;
     CHECK(st->slices.size() >= 3);
     // The start slice at every phase is close to the truth.
@@ -210,11 +212,12 @@ TEST_CASE("ManualContour: formats, coordinates and clear errors", "[snake][manua
   CHECK_THAT(err(R"([{"slice": 1, "phase": 1, "points": [[1,1],[5,1]]}])"),
              Catch::Contains("at least 3 points") && Catch::Contains("/0/points"));
   CHECK_THAT(err(R"([{"slice": 1, "phase": 1, "points": [[1,1],[70,1],[5,5]]}])"),
-             Catch::Contains("outside the 64x48 image") && Catch::Contains("point 1"));
+             Catch::Contains("outside the 64x48 image") && Catch::Contains("point 1") &&
+                 Catch::Contains("the volume spans x "));
   CHECK_THAT(err(R"([{"slice": 1, "phase": 1, "points": [[0,0],[10,10],[10,0],[0,10]]}])"),
              Catch::Contains("intersects itself"));
   CHECK_THAT(err(R"([{"slice": 9, "phase": 1, "points": [[1,1],[5,1],[5,5]]}])"),
-             Catch::Contains("slice 9 is out of range"));
+             Catch::Contains("slice 9 is out of range") && Catch::Contains("the volume spans x "));
   CHECK_THAT(err(R"([{"slice": 1, "phase": 7, "points": [[1,1],[5,1],[5,5]]}])"),
              Catch::Contains("phase 7 is out of range"));
   CHECK_THAT(err(R"([{"phase": 1, "points": [[1,1],[5,1],[5,5]]}])"),
