@@ -461,6 +461,11 @@ int run(const RunArgs& a) {
   switch (res.status) {
     case RunStatus::Ok: {
       std::cerr << a.graph << ": ok in " << static_cast<long long>(res.wall_ms) << " ms\n";
+      // What nodes said about their result (the LV seed found, the files written ...), then
+      // their warnings.
+      for (const auto& n : res.nodes)
+        if (n.state == NodeState::Done && !n.message.empty())
+          std::cerr << "  node '" << n.id << "': " << n.message << "\n";
       for (const auto& n : res.nodes)
         if (n.state == NodeState::Warning)
           std::cerr << "  warning: node '" << n.id << "': " << n.message << "\n";

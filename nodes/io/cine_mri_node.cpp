@@ -41,8 +41,10 @@ class CineMri final : public Node {
                  "per phase as one set, exactly as the chosen node does.")
             .source()
             .output("volume", "Volume", "one volume per cardiac phase, as a set")
-            .param(ParamDecl::choice("source", "phantom", {"phantom", "dicom"},
-                                     "where the images come from"))
+            .param(ParamDecl::choice("source", "phantom", {"phantom", "dicom", "auto"},
+                                     "where the images come from; auto = dicom when `path` is "
+                                     "given, otherwise the phantom (graphs/plan.json: `--set "
+                                     "mri.path=DIR` is all a patient's study needs)"))
             .param(ParamDecl::path("path", "",
                                    "source = dicom: a DICOM file, folder (searched "
                                    "recursively) or DICOMDIR"))
@@ -78,6 +80,7 @@ class CineMri final : public Node {
 
   void configure(const Params& p) override {
     source_ = p.get_enum("source");
+    if (source_ == "auto") source_ = p.get_path("path").empty() ? "phantom" : "dicom";
     const NodeDecl& inner = registered(source_ == "dicom" ? "io.DicomSeries" : "io.Phantom");
     if (source_ == "dicom" && p.get_path("path").empty())
       throw std::invalid_argument(

@@ -290,18 +290,28 @@ json build_plan_report(const PlanInputs& in) {
     const std::string ignored = "slice areas below " + num(100 * lim.min_area_fraction) +
                                 " % of the largest (" + fixed(floor_mm2, 0) + " mm^2 of " +
                                 fixed(amax, 0) +
-                                " mm^2), as at the ends of the cavity, are left out of this check";
+                                " mm^2), as at the ends of the cavity, are left out of this check; "
+                                "between slices, so are pairs with the cavity's end slices";
     auto jump = [&](double a, double b) {
       return a >= floor_mm2 && b >= floor_mm2 && a > 0 && b > 0 &&
              std::max(a, b) / std::min(a, b) - 1.0 > lim.max_area_jump;
     };
     std::vector<std::string> by_slice, by_phase;
-    for (std::size_t p = 0; p < areas.size(); ++p)
+    // Between slices, a pair with the cavity's first or last slice of that phase is left out too:
+    // with 8-10 mm slices the apex (and the base) taper within one slab, a jump that is anatomy.
+    for (std::size_t p = 0; p < areas.size(); ++p) {
+      std::size_t first = areas[p].size(), last = 0;
+      for (std::size_t k = 0; k < areas[p].size(); ++k)
+        if (areas[p][k] > 0) {
+          first = std::min(first, k);
+          last = k;
+        }
       for (std::size_t k = 0; k + 1 < areas[p].size(); ++k)
-        if (jump(areas[p][k], areas[p][k + 1]))
+        if (k != first && k + 1 != last && jump(areas[p][k], areas[p][k + 1]))
           by_slice.push_back("phase " + std::to_string(phase_ids[p]) + " slices " +
                              std::to_string(k) + "/" + std::to_string(k + 1) + " " +
                              fixed(areas[p][k], 0) + " -> " + fixed(areas[p][k + 1], 0) + " mm^2");
+    }
     for (std::size_t p = 0; p + 1 < areas.size(); ++p)
       for (std::size_t k = 0; k < areas[p].size() && k < areas[p + 1].size(); ++k)
         if (jump(areas[p][k], areas[p + 1][k]))

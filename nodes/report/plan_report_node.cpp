@@ -70,7 +70,9 @@ class PlanReport final : public Node {
                    .with_unit("%"))
         .param(ParamDecl::real("min_area_fraction", 5,
                                "slice areas below this fraction of the largest slice area (the "
-                               "cavity's ends) are left out of the area-jump checks")
+                               "cavity's ends) are left out of the area-jump checks; between "
+                               "slices, pairs with the cavity's first or last slice are left out "
+                               "as well (the apex tapers within one slab)")
                    .range(0, 100)
                    .with_unit("%"));
   }

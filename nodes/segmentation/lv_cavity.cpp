@@ -28,6 +28,13 @@ namespace {
 // [SECTION] slice access and small helpers
 
 constexpr int kRays = 64;
+
+// One decimal, for mm and pixel positions in messages and the figure.
+std::string f1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
 constexpr double kPi = std::numbers::pi;
 
 // One slice of one phase as a float image (a view on the volume's voxels, never written).
@@ -445,7 +452,7 @@ LvSeed user_seed(const Volume& v, const Vec3& patient_mm) {
       ijk.y > g.size[1] - 1 + tol || ijk.z > g.size[2] - 1 + tol)
     throw std::invalid_argument("seed (" + num(patient_mm.x) + ", " + num(patient_mm.y) + ", " +
                                 num(patient_mm.z) + ") mm lies outside the volume: voxel (" +
-                                num(ijk.x) + ", " + num(ijk.y) + ", " + num(ijk.z) + "); " +
+                                f1(ijk.x) + ", " + f1(ijk.y) + ", " + f1(ijk.z) + "); " +
                                 volume_bounds_text(g));
   LvSeed s;
   s.patient_mm = patient_mm;
@@ -692,7 +699,7 @@ LvSegmentation segment_lv(const std::vector<const Volume*>& phases, const LvSeed
       if (!first.back().ok)
         throw std::runtime_error("LV segmentation: no cavity around the seed on slice " +
                                  std::to_string(k0) + " in phase " + std::to_string(p) +
-                                 " (seed pixel " + num(seed.col) + ", " + num(seed.row) + "; " +
+                                 " (seed pixel " + f1(seed.col) + ", " + f1(seed.row) + "; " +
                                  volume_bounds_text(g) + ")");
     }
     Pt cm;
@@ -829,9 +836,9 @@ LvSegmentation segment_lv(const std::vector<const Volume*>& phases, const LvSeed
     for (int k = k0 + base; k >= 0 && k < S && keep[static_cast<std::size_t>(k)]; k += base) {
       const double c = contraction(k);
       if (c < limit) {
-        out.basal_rule = "slice " + std::to_string(k) + " contracts by " + num(100 * c) +
-                         " % from ED to ES, below " + num(100 * limit) + " % (0.35 x the median " +
-                         num(100 * mid) + " %): past the mitral valve plane, not ventricle";
+        out.basal_rule = "slice " + std::to_string(k) + " contracts by " + f1(100 * c) +
+                         " % from ED to ES, below " + f1(100 * limit) + " % (0.35 x the median " +
+                         f1(100 * mid) + " %): past the mitral valve plane, not ventricle";
         for (int q = k; q >= 0 && q < S; q += base) keep[static_cast<std::size_t>(q)] = false;
         break;
       }
@@ -963,13 +970,13 @@ Image2D draw_seed(const Volume& v, const LvSeed& seed, const LvSegmentation* seg
                  static_cast<int>(seed.radius_mm / g.spacing[1] * fy)},
                 0, 0, 360, {255, 200, 40}, 1, cv::LINE_AA);
   std::ostringstream t;
-  t << "LV seed (" << seed.method << "): slice " << k << ", pixel " << num(seed.col) << ", "
-    << num(seed.row);
+  t << "LV seed (" << seed.method << "): slice " << k << ", pixel " << f1(seed.col) << ", "
+    << f1(seed.row);
   cv::putText(rgb, t.str(), {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1,
               cv::LINE_AA);
   std::ostringstream t2;
-  t2 << "(" << num(seed.patient_mm.x) << ", " << num(seed.patient_mm.y) << ", "
-     << num(seed.patient_mm.z) << ") mm LPS";
+  t2 << "(" << f1(seed.patient_mm.x) << ", " << f1(seed.patient_mm.y) << ", "
+     << f1(seed.patient_mm.z) << ") mm LPS";
   cv::putText(rgb, t2.str(), {8, 40}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1,
               cv::LINE_AA);
   Image2D img;

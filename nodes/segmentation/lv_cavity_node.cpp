@@ -16,6 +16,12 @@ namespace {
 
 using segmentation::LvSeed;
 
+std::string f1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
+
 // "auto", or three numbers "x,y,z" (commas or spaces) in patient mm.
 bool parse_seed(const std::string& s, Vec3& out) {
   std::string t = s;
@@ -171,9 +177,9 @@ class LvCavity final : public Node {
     ctx.emit<Image2D>("seed_image", std::make_shared<const Image2D>(std::move(fig)), m0);
 
     std::ostringstream msg;
-    msg << "LV seed (" << seed.method << "): (" << num(seed.patient_mm.x) << ", "
-        << num(seed.patient_mm.y) << ", " << num(seed.patient_mm.z) << ") mm, slice " << seed.slice
-        << ", pixel (" << num(seed.col) << ", " << num(seed.row) << "); LV on slices ";
+    msg << "LV seed (" << seed.method << "): (" << f1(seed.patient_mm.x) << ", "
+        << f1(seed.patient_mm.y) << ", " << f1(seed.patient_mm.z) << ") mm, slice " << seed.slice
+        << ", pixel (" << f1(seed.col) << ", " << f1(seed.row) << "); LV on slices ";
     if (!seg.slices.empty()) msg << seg.slices.front() << ".." << seg.slices.back();
     if (seg.warnings.empty()) {
       ctx.info(msg.str());
