@@ -568,7 +568,9 @@ void HeartModel::build_geometry() {
   Vec3 row{1, 0, 0};
   if (opt_.oblique) row = normalized_or_throw(row - n * dot(row, n));
   const Vec3 col = cross(n, row);
-  const Vec3 centre_heart{12.0, 0.0, 29.0};  // FOV centre: between LV and RV, mid long axis
+  // FOV centre: between LV and RV, mid long axis. The patient preset plans its stack as a real
+  // one is planned: from just beyond the apex to the atrium above the base.
+  const Vec3 centre_heart{12.0, 0.0, opt_.realism == "patient" ? 35.0 : 29.0};
   const Vec3 centre = heart_to_patient_.transform_point(centre_heart);
   const int nx = opt_.matrix, ny = opt_.matrix, nz = opt_.slices;
   const Vec3 origin = centre - row * (0.5 * (nx - 1) * opt_.spacing.x) -
