@@ -748,11 +748,13 @@ double dist_to_segment(const Vec3& q, const Vec3& a, const Vec3& b) {
 }
 
 // Septal thickness at height z (rv_wrap): the LV wall thickness t up to kSeptumStart * base, then
-// thinning smoothly to kSeptumBase at the base plane.
-double septum_at(const PhaseShape& s, double z) {
+// thinning smoothly to kSeptumBase at the base plane. `facing` (0..1) is how squarely the point
+// faces the RV (cos of its angle from +x, 0 on the free-wall half): only the septum thins.
+double septum_at(const PhaseShape& s, double z, double facing = 1.0) {
   const double z0 = kSeptumStart * s.base_z;
-  if (z <= z0) return s.lv_wall_mm;
-  return s.lv_wall_mm + (s.septum_base_mm - s.lv_wall_mm) * ramp((z - z0) / (s.base_z - z0));
+  if (z <= z0 || facing <= 0) return s.lv_wall_mm;
+  return s.lv_wall_mm +
+         (s.septum_base_mm - s.lv_wall_mm) * ramp((z - z0) / (s.base_z - z0)) * facing;
 }
 
 bool papillary_at(const PhaseShape& s, const Vec3& q) {
@@ -878,7 +880,8 @@ Tissue HeartModel::tissue_at(const PhaseShape& s, const Vec3& q, const Vec3& ps)
     const double lo = s.lv_outer.level(q);
     if (s.rv_blood.level(q) <= 1) {
       if (s.septum_base_mm > 0) {
-        const double t = septum_at(s, q.z);
+        const double r = std::hypot(q.x, q.y);
+        const double t = septum_at(s, q.z, r > 0 ? std::max(0.0, q.x / r) : 0.0);
         const Ellipsoid sep{s.lv_blood.centre, s.lv_blood.semi_axes + Vec3{t, t, t}};
         if (sep.level(q) > 1) return Tissue::RvBlood;
       } else if (lo > 1) {

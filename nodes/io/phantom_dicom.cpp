@@ -6,6 +6,7 @@
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmdata/dcxfer.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <atomic>
@@ -212,6 +213,41 @@ void write_truth_file(const HeartModel& model, const fs::path& file,
         {"corrected", corrected}};
   }
   write_file_atomic(file, t.dump(2) + "\n");
+}
+
+void write_gray_png(const fs::path& file, int w, int h, const std::vector<std::uint8_t>& pixels) {
+  if (w <= 0 || h <= 0 || pixels.size() != static_cast<std::size_t>(w) * h)
+    throw std::runtime_error("write_gray_png: " + file.string() + ": expected " +
+                             std::to_string(w) + " x " + std::to_string(h) + " pixels");
+  auto be32 = [](std::string& s, std::uint32_t v) {
+    for (int i = 3; i >= 0; --i) s.push_back(static_cast<char>((v >> (8 * i)) & 255));
+  };
+  auto chunk = [&](std::string& out, const char* type, const std::string& data) {
+    be32(out, static_cast<std::uint32_t>(data.size()));
+    const std::string td = std::string(type, 4) + data;
+    out += td;
+    be32(out, static_cast<std::uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(td.data()),
+                                               static_cast<uInt>(td.size()))));
+  };
+  std::string raw;
+  for (int y = 0; y < h; ++y) {
+    raw.push_back(0);  // filter: none
+    raw.append(reinterpret_cast<const char*>(&pixels[static_cast<std::size_t>(y) * w]), w);
+  }
+  uLongf n = compressBound(static_cast<uLong>(raw.size()));
+  std::string z(n, '\0');
+  if (compress2(reinterpret_cast<Bytef*>(z.data()), &n, reinterpret_cast<const Bytef*>(raw.data()),
+                static_cast<uLong>(raw.size()), 9) != Z_OK)
+    throw std::runtime_error("write_gray_png: " + file.string() + ": compression failed");
+  z.resize(n);
+  std::string png = "\x89PNG\r\n\x1a\n", ihdr;
+  be32(ihdr, static_cast<std::uint32_t>(w));
+  be32(ihdr, static_cast<std::uint32_t>(h));
+  ihdr += std::string("\x08\x00\x00\x00\x00", 5);  // 8-bit greyscale
+  chunk(png, "IHDR", ihdr);
+  chunk(png, "IDAT", z);
+  chunk(png, "IEND", "");
+  write_file_atomic(file, png);
 }
 
 NodeDecl add_realism_params(NodeDecl d) {

@@ -43,6 +43,11 @@ PhantomWriteResult write_phantom(const phantom::HeartModel& model, const std::fi
 void write_truth_file(const phantom::HeartModel& model, const std::filesystem::path& file,
                       const std::vector<phantom::CavityMasks>* masks = nullptr);
 
+/// Writes an 8-bit greyscale PNG (rows top to bottom, `pixels` w*h bytes), atomically; for the
+/// phantom's documentation figures. Throws std::runtime_error naming the file on failure.
+void write_gray_png(const std::filesystem::path& file, int w, int h,
+                    const std::vector<std::uint8_t>& pixels);
+
 /// The realism params shared by io.Phantom and io.CineMri: `realism` (simple | patient) and one
 /// param per feature whose default "preset" / -1 takes the realism preset's value.
 NodeDecl add_realism_params(NodeDecl d);

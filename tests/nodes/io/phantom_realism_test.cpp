@@ -380,3 +380,170 @@ TEST_CASE("patient truth.json: round trip, masks, io.Phantom, io.CineMri and the
   CHECK(r.exit_code == 2);
   CHECK(r.output.find("hrv") != std::string::npos);
 }
+
+namespace {
+
+// A figure panel: a crop of slice k of `v` around the LV centre, or a long-axis reformat.
+struct Panel {
+  int w = 0, h = 0;
+  std::vector<float> px;
+};
+
+Panel crop(const HeartModel& m, const Volume& v, int k, int half = 48) {
+  const Mat4 inv = inverse(v.geom.index_to_patient);
+  const Vec3 c = inv.transform_point(m.to_patient({4, 0, m.slice_z(k)}));
+  Panel p;
+  p.w = p.h = 2 * half;
+  for (int j = 0; j < p.h; ++j)
+    for (int i = 0; i < p.w; ++i) {
+      const int a = std::clamp(static_cast<int>(c.x) - half + i, 0, v.geom.size[0] - 1);
+      const int b = std::clamp(static_cast<int>(c.y) - half + j, 0, v.geom.size[1] - 1);
+      p.px.push_back(v.at(a, b, k));
+    }
+  return p;
+}
+
+// Vertical reformat through the LV axis: rows = slices (apex at the bottom), each slice as tall
+// as its thickness.
+Panel reformat(const HeartModel& m, const Volume& v, int half = 48) {
+  const Mat4 inv = inverse(v.geom.index_to_patient);
+  const Vec3 c = inv.transform_point(m.to_patient({4, 0, m.slice_z(0)}));
+  const int rep = std::max(1, static_cast<int>(std::lround(v.geom.spacing[2] / v.geom.spacing[1])));
+  Panel p;
+  p.w = 2 * half;
+  p.h = v.geom.size[2] * rep;
+  for (int r = 0; r < p.h; ++r) {
+    const int k = v.geom.size[2] - 1 - r / rep;
+    for (int i = 0; i < p.w; ++i) {
+      const int a = std::clamp(static_cast<int>(c.x) - half + i, 0, v.geom.size[0] - 1);
+      p.px.push_back(v.at(a, std::clamp(static_cast<int>(c.y), 0, v.geom.size[1] - 1), k));
+    }
+  }
+  return p;
+}
+
+// Panels side by side, 2x enlarged, one grey window for all (0 .. 90th percentile x 1.15).
+void write_figure(const fs::path& file, const std::vector<Panel>& ps) {
+  std::vector<float> all;
+  for (const auto& p : ps) all.insert(all.end(), p.px.begin(), p.px.end());
+  std::nth_element(all.begin(), all.begin() + static_cast<long>(0.97 * (all.size() - 1)),
+                   all.end());
+  const float top = std::max(1.0f, all[static_cast<std::size_t>(0.97 * (all.size() - 1))] * 1.05f);
+  int w = 0, h = 0;
+  for (const auto& p : ps) w += 2 * p.w + 6, h = std::max(h, 2 * p.h);
+  w -= 6;
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w) * h, 255);
+  int x0 = 0;
+  for (const auto& p : ps) {
+    for (int y = 0; y < 2 * p.h; ++y)
+      for (int x = 0; x < 2 * p.w; ++x)
+        img[static_cast<std::size_t>(y) * w + x0 + x] = static_cast<std::uint8_t>(std::clamp(
+            255.0f * p.px[static_cast<std::size_t>(y / 2) * p.w + x / 2] / top, 0.0f, 255.0f));
+    x0 += 2 * p.w + 6;
+  }
+  io::write_gray_png(file, w, h, img);
+}
+
+PhantomOptions fig_patient() {
+  PhantomOptions o = PhantomOptions::preset("patient");
+  o.contrast = "unenhanced";
+  o.phases = 20;
+  return o;
+}
+
+}  // namespace
+
+// Writes docs/figures/phantom_*.png (run on demand: nodes_io_tests "[.figures]"). Each figure
+// shows one feature: without it (left) and with it (right), the rest of the patient preset on.
+TEST_CASE("phantom figures for the user guide", "[.figures]") {
+  const fs::path dir = test::source_dir() / "docs" / "figures";
+  const PhantomOptions base = fig_patient();
+  const HeartModel pm(base);
+  auto without = [&](auto edit) {
+    PhantomOptions o = base;
+    edit(o);
+    return HeartModel(o);
+  };
+  const int mid = 5, basal = 9, apical = 2, ed = 0, es = 7, sys = 3;
+  {
+    PhantomOptions s;  // the simple phantom, same contrast
+    s.contrast = "unenhanced";
+    const HeartModel sm(s);
+    write_figure(dir / "phantom_simple_vs_patient.png",
+                 {crop(sm, render_phase(sm, ed), 6), crop(pm, render_phase(pm, ed), mid)});
+  }
+  auto pair = [&](const char* name, const HeartModel& off, int phase, int k) {
+    write_figure(dir / name,
+                 {crop(off, render_phase(off, phase), k), crop(pm, render_phase(pm, phase), k)});
+  };
+  pair("phantom_outflow_tract.png", without([](auto& o) { o.outflow_tract = false; }), ed, 10);
+  pair("phantom_left_atrium.png", without([](auto& o) { o.left_atrium = false; }), es, basal);
+  pair("phantom_rv_wrap.png", without([](auto& o) { o.rv_wrap = false; }), ed, basal);
+  pair("phantom_papillary.png", without([](auto& o) { o.papillary = false; }), ed, mid - 1);
+  {
+    const HeartModel off = without([](auto& o) { o.extra_structure = false; });
+    write_figure(dir / "phantom_extra_structure.png", {crop(off, render_phase(off, ed), apical, 80),
+                                                       crop(pm, render_phase(pm, ed), apical, 80)});
+  }
+  pair("phantom_flow_voids.png", without([](auto& o) { o.flow_voids = 0; }), sys, 10);
+  pair("phantom_partial_volume.png", without([](auto& o) { o.partial_volume = false; }), es, basal);
+  write_figure(dir / "phantom_thickening.png",
+               {crop(pm, render_phase(pm, ed), mid), crop(pm, render_phase(pm, es), mid)});
+  {
+    const HeartModel off = without([](auto& o) {
+      o.coil_shading = 0;
+      o.thorax = false;
+    });
+    const HeartModel thx = without([](auto& o) { o.coil_shading = 0; });
+    Panel field = crop(pm, render_phase(pm, ed), mid, 110);
+    {  // the coil field itself, 0.7 .. 1.3 mapped onto the image's grey range
+      const Mat4 inv = inverse(pm.geometry().index_to_patient);
+      const Vec3 c = inv.transform_point(pm.to_patient({4, 0, pm.slice_z(mid)}));
+      const float top = *std::max_element(field.px.begin(), field.px.end());
+      for (int j = 0; j < field.h; ++j)
+        for (int i = 0; i < field.w; ++i) {
+          const Vec3 p = pm.geometry().to_patient(
+              {std::floor(c.x) - 110 + i, std::floor(c.y) - 110 + j, double(mid)});
+          field.px[static_cast<std::size_t>(j) * field.w + i] =
+              static_cast<float>(0.8 * top * (pm.coil_field(p) - 0.7) / 0.6);
+        }
+    }
+    write_figure(
+        dir / "phantom_coil_thorax.png",
+        {crop(off, render_phase(off, ed), mid, 110), crop(thx, render_phase(thx, ed), mid, 110),
+         crop(pm, render_phase(pm, ed), mid, 110), field});
+  }
+  {
+    const HeartModel hi = without([](auto& o) { o.snr = 60; });
+    const HeartModel lo = without([](auto& o) { o.snr = 8; });
+    write_figure(dir / "phantom_noise.png",
+                 {crop(hi, render_phase(hi, ed), mid), crop(pm, render_phase(pm, ed), mid),
+                  crop(lo, render_phase(lo, ed), mid)});
+  }
+  {
+    const HeartModel off = without([](auto& o) { o.slice_shift_mm = 0; });
+    write_figure(dir / "phantom_slice_shifts.png",
+                 {reformat(off, render_phase(off, ed)), reformat(pm, render_phase(pm, ed))});
+    // Heart-rate variability: each row a slice, a tick at each phase's trigger time (0 .. the
+    // longest RR). Without it the ticks line up in columns; with it each breath-hold's own RR
+    // spreads them.
+    auto chart = [&](const HeartModel& h) {
+      Panel p;
+      p.w = 200;
+      p.h = 8 * h.options().slices;
+      p.px.assign(static_cast<std::size_t>(p.w) * p.h, 0.0f);
+      double rr = 0;
+      for (int k = 0; k < h.options().slices; ++k) rr = std::max(rr, h.slice_rr_ms(k));
+      for (int k = 0; k < h.options().slices; ++k)
+        for (int ph = 0; ph < h.phase_count(); ++ph) {
+          const int x = static_cast<int>(h.slice_trigger_time_ms(ph, k) / rr * (p.w - 1));
+          for (int y = 8 * k + 1; y < 8 * k + 7; ++y)
+            p.px[static_cast<std::size_t>(y) * p.w + x] = 1;
+        }
+      return p;
+    };
+    const HeartModel nohrv = without([](auto& o) { o.hrv = 0; });
+    write_figure(dir / "phantom_hrv.png", {chart(nohrv), chart(pm)});
+  }
+  CHECK(fs::exists(dir / "phantom_slice_shifts.png"));
+}
