@@ -1,14 +1,21 @@
 // nodes/segmentation/slice_align.hpp — slice-misalignment correction of a cine short-axis stack.
 //
 // Each slice of a cine stack is acquired in its own breath-hold, so the heart sits at a slightly
-// different in-plane position in each slice. estimate_slice_shifts() registers every slice to
-// its neighbours: per slice the temporal standard deviation over the phases (what moves: the
-// beating heart; the static chest wall vanishes), smoothed, inside a square region centred on the
-// moving part of the stack; normalised cross-correlation over integer pixel shifts, sub-pixel by
-// a parabolic fit of the peak in each axis; pairs (k, k+1) and (k, k+2), weighted by their peak
-// correlation, solved globally by least squares with the anchor slice fixed at zero.
-// apply_slice_shifts() resamples each slice (bilinear, edge values beyond the image) so that
-// every slice lines up with the anchor.
+// different in-plane position in each slice. estimate_slice_shifts() finds each slice's shift:
+//   - method "centres" (default): the LV blood pool's centre per slice — edge pixels of the first
+//     (end-diastolic) phase vote along their gradient for centres 4..40 mm away, weighted by the
+//     gradient and by the slice's temporal standard deviation (the beating heart; the static
+//     chest wall hardly votes); the anchor slice takes the strongest peak near the moving part
+//     of the stack, each further slice the strongest peak within max_shift_mm of its neighbour's
+//     centre (and 2 max_shift_mm of the anchor's). The shift of slice k is its centre minus the
+//     anchor's (keep_trend: minus a line fitted through the centres, for an oblique heart).
+//   - "neighbours": normalised cross-correlation of the temporal-std images, each slice against
+//     the average of its aligned neighbours, iterated (recovers jitter, not a linear trend);
+//   - "pairs": NCC of neighbour pairs (k, k+1), (k, k+2), sub-pixel by a parabolic fit, solved
+//     by weighted least squares with the anchor fixed.
+// Slices whose motion does not stand out of their noise (beyond the apex) are not registered and
+// follow the nearest registered slice. apply_slice_shifts() resamples each slice (bilinear, edge
+// values beyond the image) so that every slice lines up with the anchor.
 #pragma once
 
 #include <array>
