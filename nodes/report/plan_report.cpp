@@ -69,6 +69,8 @@ void flatten(const json& j, const std::string& prefix,
       rows.emplace_back(key, v.get<std::string>());
     } else if (v.is_number_float()) {
       rows.emplace_back(key, num(v.get<double>()));
+    } else if (v.is_array() && !v.empty() && v[0].is_array()) {
+      continue;  // a matrix (per phase and slice): shown as its own table
     } else if (v.is_array()) {
       std::string s = "[";
       for (std::size_t i = 0; i < v.size(); ++i) {
@@ -648,6 +650,27 @@ std::vector<std::filesystem::path> write_plan_report(const std::filesystem::path
     for (const auto& [k, v] : rows)
       h << "<tr><td>" << html_escape(k) << "</td><td>" << html_escape(v) << "</td></tr>\n";
     h << "</table>\n";
+    // The cavity's area on each LV slice at ED and ES (the basal rule reads the change).
+    const json& seg = report["segmentation"];
+    if (seg.contains("area_mm2") && seg["area_mm2"].is_array() && seg.contains("slices") &&
+        report["ed_phase"].is_number_integer() && report["es_phase"].is_number_integer()) {
+      const auto ed = report["ed_phase"].get<std::size_t>();
+      const auto es = report["es_phase"].get<std::size_t>();
+      const json& a = seg["area_mm2"];
+      if (ed < a.size() && es < a.size()) {
+        h << "<table class=\"slices\"><tr><th>LV slice</th><th>ED area (cm²)</th><th>ES area "
+             "(cm²)</th><th>ED to ES</th></tr>\n";
+        for (const auto& k : seg["slices"]) {
+          const auto kk = k.get<std::size_t>();
+          if (kk >= a[ed].size() || kk >= a[es].size()) continue;
+          const double ae = a[ed][kk].get<double>() / 100, as = a[es][kk].get<double>() / 100;
+          h << "<tr><td>" << kk << "</td><td>" << fixed(ae, 1) << "</td><td>" << fixed(as, 1)
+            << "</td><td>" << (ae > 0 ? fixed(100 * (as - ae) / ae, 0) + " %" : "")
+            << "</td></tr>\n";
+        }
+        h << "</table>\n";
+      }
+    }
   } else {
     h << "<p>No segmentation summary arrived.</p>\n";
   }

@@ -365,7 +365,8 @@ std::vector<Candidate> slice_candidates(const std::vector<const Volume*>& phases
 
 }  // namespace
 
-LvSeed locate_lv(const std::vector<const Volume*>& phases) {
+std::vector<LvSeed> locate_lv_candidates(const std::vector<const Volume*>& phases,
+                                         int max_candidates) {
   check_stack(phases);
   const auto& g = phases[0]->geom;
   const int S = g.size[2];
@@ -385,11 +386,15 @@ LvSeed locate_lv(const std::vector<const Volume*>& phases) {
         " (is this a bright-blood cine short-axis stack?); give a seed (param 'seed', patient "
         "mm; " +
         volume_bounds_text(g) + ")");
-  double best_total = -1;
-  std::vector<const Candidate*> best_group;
-  for (const Candidate& a : all) {
+  // Every candidate's group: the best candidate per slice within 15 mm of it.
+  struct Group {
     double total = 0;
-    std::vector<const Candidate*> group;
+    std::vector<const Candidate*> members;
+    const Candidate* best = nullptr;
+  };
+  std::vector<Group> groups;
+  for (const Candidate& a : all) {
+    Group gr;
     for (int k = k0; k <= k1; ++k) {
       const Candidate* b = nullptr;
       for (const Candidate& x : all)
@@ -397,16 +402,14 @@ LvSeed locate_lv(const std::vector<const Volume*>& phases) {
             (!b || x.score > b->score))
           b = &x;
       if (b) {
-        total += b->score;
-        group.push_back(b);
+        gr.total += b->score;
+        gr.members.push_back(b);
+        if (!gr.best || b->score > gr.best->score) gr.best = b;
       }
     }
-    if (total > best_total) {
-      best_total = total;
-      best_group = group;
-    }
+    if (gr.best && gr.best->score > 0) groups.push_back(std::move(gr));
   }
-  if (std::getenv("CATHFLOW_LV_DEBUG")) {
+  if (std::getenv("CATHFLOW_LV_DEBUG")) {  // developer aid: the best candidates
     std::vector<const Candidate*> top;
     for (const Candidate& c : all) top.push_back(&c);
     std::sort(top.begin(), top.end(), [](auto a, auto b) { return a->score > b->score; });
@@ -417,25 +420,39 @@ LvSeed locate_lv(const std::vector<const Volume*>& phases) {
                    top[i]->slice, top[i]->cx, top[i]->cy, top[i]->area_cm2, top[i]->circ,
                    top[i]->dark, top[i]->change, top[i]->score);
   }
-  const Candidate* s =
-      *std::max_element(best_group.begin(), best_group.end(),
-                        [](const Candidate* a, const Candidate* b) { return a->score < b->score; });
-  if (s->score <= 0)
+  if (groups.empty())
     throw std::runtime_error(
         "LV localisation: no candidate region is enclosed by darker tissue; give a seed (param "
         "'seed', patient mm; " +
         volume_bounds_text(g) + ")");
-  LvSeed seed;
-  seed.slice = s->slice;
-  seed.col = s->cx;
-  seed.row = s->cy;
-  seed.radius_mm = std::sqrt(s->area_cm2 * 100 / kPi);
-  seed.score = best_total;
-  seed.method = "auto";
-  seed.patient_mm = g.to_patient({s->cx, s->cy, static_cast<double>(s->slice)});
-  for (const Candidate* c : best_group) seed.group_slices.push_back(c->slice);
-  std::sort(seed.group_slices.begin(), seed.group_slices.end());
-  return seed;
+  std::stable_sort(groups.begin(), groups.end(),
+                   [](const Group& a, const Group& b) { return a.total > b.total; });
+  // Distinct places: a group whose best member lies within 15 mm of a better group's is the same.
+  std::vector<LvSeed> out;
+  for (const Group& gr : groups) {
+    const Candidate* s = gr.best;
+    bool seen = false;
+    for (const LvSeed& o : out)
+      seen = seen || std::hypot((o.col - s->cx) * sx, (o.row - s->cy) * sy) < 15;
+    if (seen) continue;
+    LvSeed seed;
+    seed.slice = s->slice;
+    seed.col = s->cx;
+    seed.row = s->cy;
+    seed.radius_mm = std::sqrt(s->area_cm2 * 100 / kPi);
+    seed.score = gr.total;
+    seed.method = "auto";
+    seed.patient_mm = g.to_patient({s->cx, s->cy, static_cast<double>(s->slice)});
+    for (const Candidate* c : gr.members) seed.group_slices.push_back(c->slice);
+    std::sort(seed.group_slices.begin(), seed.group_slices.end());
+    out.push_back(std::move(seed));
+    if (static_cast<int>(out.size()) >= max_candidates) break;
+  }
+  return out;
+}
+
+LvSeed locate_lv(const std::vector<const Volume*>& phases) {
+  return locate_lv_candidates(phases, 1).front();
 }
 
 LvSeed locate_lv(const std::vector<Volume>& phases) {

@@ -62,6 +62,11 @@ struct LvSeed {
 /// Finds the LV blood pool in a cine stack (phases of the same geometry). Throws
 /// std::runtime_error when the stack holds no round, enclosed, beating bright region.
 LvSeed locate_lv(const std::vector<const Volume*>& phases);
+/// The best localisations at distinct places (at least 15 mm apart), best first, at most
+/// `max_candidates`: segmentation.LvCavity tries the next when a segmentation from the first is
+/// implausible. Throws as locate_lv.
+std::vector<LvSeed> locate_lv_candidates(const std::vector<const Volume*>& phases,
+                                         int max_candidates);
 LvSeed locate_lv(const std::vector<Volume>& phases);
 
 /// A seed a user gave in patient mm: the nearest slice and pixel. Throws std::invalid_argument

@@ -122,14 +122,57 @@ class LvCavity final : public Node {
     }
     if (phases.empty()) throw std::invalid_argument("input 'volume': an empty set");
     LvSeed seed;
-    try {
-      seed = seed_text_ == "auto" ? segmentation::locate_lv(phases)
-                                  : segmentation::user_seed(*phases[0], seed_);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string("param 'seed': ") + e.what());
+    segmentation::LvSegmentation seg;
+    std::vector<std::string> notes;
+    if (seed_text_ != "auto") {
+      try {
+        seed = segmentation::user_seed(*phases[0], seed_);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(std::string("param 'seed': ") + e.what());
+      }
+      seg = segmentation::segment_lv(phases, seed);
+    } else {
+      // The best localisation first; the next ones only when its segmentation fails or is not
+      // a plausible LV (fewer than two slices of a multi-slice stack, an ED volume outside
+      // 10-600 ml on a stack of three or more slices).
+      const auto cands = segmentation::locate_lv_candidates(phases, 3);
+      const int S = phases[0]->geom.size[2];
+      std::string first_error;
+      bool have = false;
+      for (std::size_t c = 0; c < cands.size(); ++c) {
+        try {
+          auto trial = segmentation::segment_lv(phases, cands[c]);
+          double edv = 0;
+          if (trial.ed_phase >= 0)
+            for (double a : trial.area_mm2[static_cast<std::size_t>(trial.ed_phase)])
+              edv += a * phases[0]->geom.spacing[2] / 1000.0;
+          std::string why;
+          if (S >= 2 && trial.slices.size() < 2)
+            why = "found on " + std::to_string(trial.slices.size()) + " slice(s) only";
+          else if (S >= 3 && (edv < 10 || edv > 600))
+            why = "an ED volume of " + f1(edv) + " ml";
+          if (why.empty() || !have) {
+            seed = cands[c];
+            seg = std::move(trial);
+            have = true;
+          }
+          if (why.empty()) break;
+          notes.push_back("localisation candidate " + std::to_string(c + 1) + " (slice " +
+                          std::to_string(cands[c].slice) + ", pixel " + f1(cands[c].col) + ", " +
+                          f1(cands[c].row) + ") rejected: " + why);
+        } catch (const std::exception& e) {
+          if (first_error.empty()) first_error = e.what();
+          notes.push_back("localisation candidate " + std::to_string(c + 1) + " (slice " +
+                          std::to_string(cands[c].slice) + ") failed: " + e.what());
+        }
+      }
+      if (!have) throw std::runtime_error(first_error);
+      if (notes.size() == cands.size())
+        notes.push_back(
+            "no candidate gave a plausible LV; the best one that ran is shown: "
+            "check it, or give a seed");
     }
-    ctx.progress(0.2);
-    segmentation::LvSegmentation seg = segmentation::segment_lv(phases, seed);
+    for (const auto& n : notes) seg.warnings.push_back(n);
     ctx.progress(0.9);
 
     json sum;
