@@ -405,17 +405,80 @@ SliceShifts estimate_slice_shifts(const std::vector<const Volume*>& phases,
     const int anchor_k = nearest_used(out.anchor);
     std::vector<Image> acc(nz);
     for (int u : use) acc[u] = votes(u);
-    ca = {ci, cj};
-    centre[anchor_k] = peak_near(acc[anchor_k], ci, cj, 0.5 * o.region_mm / g.spacing[0], anchor_k);
-    ca = centre[anchor_k];
     const double reach = o.max_shift_mm / g.spacing[0];
     const int au = static_cast<int>(std::find(use.begin(), use.end(), anchor_k) - use.begin());
-    for (int u = au + 1; u < nu; ++u)
-      centre[use[u]] =
-          peak_near(acc[use[u]], centre[use[u - 1]][0], centre[use[u - 1]][1], reach, use[u]);
-    for (int u = au - 1; u >= 0; --u)
-      centre[use[u]] =
-          peak_near(acc[use[u]], centre[use[u + 1]][0], centre[use[u + 1]][1], reach, use[u]);
+    if (o.track == "greedy") {
+      ca = {ci, cj};
+      centre[anchor_k] =
+          peak_near(acc[anchor_k], ci, cj, 0.5 * o.region_mm / g.spacing[0], anchor_k);
+      ca = centre[anchor_k];
+      for (int u = au + 1; u < nu; ++u)
+        centre[use[u]] =
+            peak_near(acc[use[u]], centre[use[u - 1]][0], centre[use[u - 1]][1], reach, use[u]);
+      for (int u = au - 1; u >= 0; --u)
+        centre[use[u]] =
+            peak_near(acc[use[u]], centre[use[u + 1]][0], centre[use[u + 1]][1], reach, use[u]);
+    } else {
+      // "path": the best sequence of vote peaks through the stack (dynamic programming over the
+      // strongest local maxima of each slice within region_mm / 2 of the region centre): the
+      // sum of the peaks' strengths (each slice's relative to its strongest) minus a penalty
+      // (jump / max_shift_mm)^2 between neighbouring slices. A single greedy step can follow a
+      // neighbouring structure; the whole path cannot without paying for it.
+      const double rad = 0.5 * o.region_mm / g.spacing[0];
+      struct Cand {
+        double i, j, score;
+      };
+      std::vector<std::vector<Cand>> cand(nu);
+      ca = {ci, cj};
+      for (int u = 0; u < nu; ++u) {
+        const Image& a = acc[use[u]];
+        double top = 0;
+        std::vector<Cand> all;
+        for (int j = std::max(1, static_cast<int>(cj - rad));
+             j < std::min(ny - 1, static_cast<int>(cj + rad)); ++j)
+          for (int i = std::max(1, static_cast<int>(ci - rad));
+               i < std::min(nx - 1, static_cast<int>(ci + rad)); ++i) {
+            if (std::hypot(i - ci, j - cj) > rad) continue;
+            const double v = a[static_cast<std::size_t>(j) * nx + i];
+            bool peak = v > 0;
+            for (int dj = -1; dj <= 1 && peak; ++dj)
+              for (int di = -1; di <= 1 && peak; ++di)
+                if ((di || dj) && a[static_cast<std::size_t>(j + dj) * nx + i + di] > v)
+                  peak = false;
+            if (peak) all.push_back({double(i), double(j), v}), top = std::max(top, v);
+          }
+        std::sort(all.begin(), all.end(),
+                  [](const Cand& x, const Cand& y) { return x.score > y.score; });
+        if (all.size() > 8) all.resize(8);
+        for (auto& c : all) c.score = top > 0 ? c.score / top : 0;
+        if (all.empty()) all.push_back({ci, cj, 0});
+        cand[u] = all;
+      }
+      std::vector<std::vector<double>> best(nu);
+      std::vector<std::vector<int>> from(nu);
+      for (int u = 0; u < nu; ++u) {
+        best[u].assign(cand[u].size(), 0);
+        from[u].assign(cand[u].size(), -1);
+        for (std::size_t c = 0; c < cand[u].size(); ++c) {
+          double b = u == 0 ? 0 : -1e300;
+          for (std::size_t q = 0; u > 0 && q < cand[u - 1].size(); ++q) {
+            const double d =
+                std::hypot(cand[u][c].i - cand[u - 1][q].i, cand[u][c].j - cand[u - 1][q].j) /
+                reach;
+            const double v = best[u - 1][q] - o.smoothness * d * d;
+            if (v > b) b = v, from[u][c] = static_cast<int>(q);
+          }
+          best[u][c] = b + cand[u][c].score;
+        }
+      }
+      int c = static_cast<int>(std::max_element(best[nu - 1].begin(), best[nu - 1].end()) -
+                               best[nu - 1].begin());
+      for (int u = nu - 1; u >= 0; --u) {
+        ca = {cand[u][c].i, cand[u][c].j};  // sub-pixel refinement only, no limit around it
+        centre[use[u]] = peak_near(acc[use[u]], cand[u][c].i, cand[u][c].j, 1.5, use[u]);
+        c = from[u][c];
+      }
+    }
     out.lv_centre_px.assign(nz, {0.0, 0.0});
     for (int u : use) out.lv_centre_px[u] = centre[u];
     std::vector<std::array<double, 2>> d(nu);

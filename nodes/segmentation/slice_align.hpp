@@ -5,10 +5,12 @@
 //   - method "centres" (default): the LV blood pool's centre per slice — edge pixels of the first
 //     (end-diastolic) phase vote along their gradient for centres 4..40 mm away, weighted by the
 //     gradient and by the slice's temporal standard deviation (the beating heart; the static
-//     chest wall hardly votes); the anchor slice takes the strongest peak near the moving part
-//     of the stack, each further slice the strongest peak within max_shift_mm of its neighbour's
-//     centre (and 2 max_shift_mm of the anchor's). The shift of slice k is its centre minus the
-//     anchor's (keep_trend: minus a line fitted through the centres, for an oblique heart).
+//     chest wall hardly votes); track "path" (default) picks one of each slice's strongest
+//     local vote maxima so that the sum of the strengths minus smoothness x (jump /
+//     max_shift_mm)^2 between neighbouring slices is largest (dynamic programming); "greedy"
+//     takes the strongest peak near the moving part on the anchor slice, then on each further
+//     slice the strongest peak within max_shift_mm of its neighbour's centre. The shift of slice
+//     k is its centre minus the anchor's (keep_trend: minus a line fitted through the centres).
 //   - "neighbours": normalised cross-correlation of the temporal-std images, each slice against
 //     the average of its aligned neighbours, iterated (recovers jitter, not a linear trend);
 //   - "pairs": NCC of neighbour pairs (k, k+1), (k, k+2), sub-pixel by a parabolic fit, solved
@@ -39,6 +41,8 @@ struct SliceAlignOptions {
   double min_radius_mm = 4;        // centres: votes start this far from the edge
   double motion_weight = 1;        // centres: votes weighted by |gradient| x (temporal std)^this
   double epicardial_votes = 0.0;   // centres: weight of the outward (epicardial) votes
+  std::string track = "path";      // centres: "path" (best path through the stack) or "greedy"
+  double smoothness = 3.0;         // centres, path: weight of the (jump / max_shift_mm)^2 penalty
   bool keep_trend = false;   // centres: correct only the jitter about a line through the centres
   int iterations = 30;       // neighbours: at most this many sweeps
   double min_dynamic = 1.6;  // a slice is registered when its motion stands out this much

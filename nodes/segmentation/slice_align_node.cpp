@@ -23,8 +23,9 @@ class SliceAlign final : public Node {
                "Slice-misalignment correction of a cine short-axis stack (each slice from its "
                "own breath-hold). method = centres (default): the LV blood pool's centre in each "
                "slice, found by gradient votes on the first (end-diastolic) phase weighted by the "
-               "slice's temporal standard deviation (what beats), tracked slice by slice from "
-               "the anchor; each slice is then moved so that its LV centre lies on the anchor's "
+               "slice's temporal standard deviation (what beats), the vote peaks chosen as the "
+               "best path through the stack (track = path) or slice by slice from the anchor "
+               "(greedy); each slice is then moved so that its LV centre lies on the anchor's "
                "(keep_trend: only the jitter about a line through the centres, for an oblique "
                "heart). neighbours / pairs: normalised cross-correlation of the temporal-std "
                "images with the neighbours' average, or of neighbour pairs solved by least "
@@ -53,6 +54,12 @@ class SliceAlign final : public Node {
         .param(ParamDecl::choice("method", "centres", {"centres", "neighbours", "pairs"},
                                  "centres: LV centres; neighbours: NCC with the neighbours' "
                                  "average; pairs: NCC of neighbour pairs, least squares"))
+        .param(ParamDecl::choice("track", "path", {"path", "greedy"},
+                                 "centres: path = the vote peaks with the best total strength "
+                                 "minus smoothness x (jump / max_shift_mm)^2; greedy = the "
+                                 "strongest peak near the previous slice's centre"))
+        .param(ParamDecl::real("smoothness", 3.0, "centres, path: weight of the jump penalty")
+                   .range(0, 100))
         .param(ParamDecl::boolean("keep_trend", false,
                                   "centres: keep a linear trend of the centres across the stack "
                                   "(an oblique heart), correcting only the jitter about it"))
@@ -72,6 +79,8 @@ class SliceAlign final : public Node {
     o_.smooth_px = p.get_float("smooth_px");
     o_.method = p.get_enum("method");
     o_.keep_trend = p.get_bool("keep_trend");
+    o_.track = p.get_enum("track");
+    o_.smoothness = p.get_float("smoothness");
     o_.min_dynamic = p.get_float("min_dynamic");
     apply_ = p.get_bool("apply");
   }

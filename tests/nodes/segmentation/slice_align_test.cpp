@@ -202,9 +202,10 @@ TEST_CASE("SliceAlign on the Sunnybrook studies (real cine SSFP)",
     std::vector<const Volume*> vols;
     for (const auto& r : recs) vols.push_back(static_cast<const Volume*>(r.payload));
     REQUIRE(vols.size() >= 10);
-    for (const char* method : {"centres", "pairs"}) {
+    for (const char* method : {"centres", "greedy", "pairs"}) {
       segmentation::SliceAlignOptions ao;
-      ao.method = method;
+      ao.method = std::string(method) == "greedy" ? "centres" : method;
+      if (std::string(method) == "greedy") ao.track = "greedy";
       const auto s = segmentation::estimate_slice_shifts(vols, ao);
       double rms = 0, worst = 0;
       std::string line;
