@@ -42,8 +42,7 @@ void check_plan_outputs(const std::filesystem::path& out, int phases) {
   const double edv = rep["ejection_fraction"]["edv_ml"].get<double>();
   const double esv = rep["ejection_fraction"]["esv_ml"].get<double>();
   CHECK(edv == Approx(rep["volumes"][static_cast<std::size_t>(ed)]["volume_ml"].get<double>()));
-  CHECK(rep["ejection_fraction"]["ef_percent"].get<double>() ==
-        Approx(100 * (edv - esv) / edv));
+  CHECK(rep["ejection_fraction"]["ef_percent"].get<double>() == Approx(100 * (edv - esv) / edv));
   CHECK(rep["warnings"].is_array());
   for (const auto& m : rep["meshes"]) CHECK(m["closed"].get<bool>());
 }
@@ -55,10 +54,10 @@ TEST_CASE("graphs/plan.json on Sunnybrook studies, with only mri.path set", "[pl
   for (const char* study : {"SCD0000101", "SCD0000201"}) {
     INFO(study);
     const auto out = temp_dir(std::string("plan_") + study);
-    const auto r = cathflow_cli("run " + shell_quote((source_dir() / "graphs/plan.json").string()) +
-                                " --set mri.path=" +
-                                shell_quote((root / study / "dicom").string()) + " --out " +
-                                shell_quote(out.string()));
+    const auto r =
+        cathflow_cli("run " + shell_quote((source_dir() / "graphs/plan.json").string()) +
+                     " --set mri.path=" + shell_quote((root / study / "dicom").string()) +
+                     " --out " + shell_quote(out.string()));
     INFO(r.output);
     REQUIRE(r.exit_code == 0);
     CHECK(r.output.find("node 'lv': LV seed (auto)") != std::string::npos);
