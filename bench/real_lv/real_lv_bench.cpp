@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/sys/format.hpp"
 #include "nodes/io/dicom_series.hpp"
 #include "nodes/io/nifti_volume.hpp"
 #include "nodes/segmentation/lv_cavity.hpp"
@@ -40,14 +41,10 @@ std::string quote(const std::string& s) {
 }
 
 std::string f1(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", v);
-  return b;
+  return fixed(v, 1);
 }
 std::string f3(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.3f", v);
-  return b;
+  return fixed(v, 3);
 }
 
 struct Row {

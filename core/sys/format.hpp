@@ -1,6 +1,7 @@
 // Numbers in messages, as people write them.
 #pragma once
 
+#include <cstdio>
 #include <sstream>
 #include <string>
 
@@ -12,6 +13,14 @@ inline std::string num(double v) {
   std::ostringstream o;
   o << v;
   return o.str();
+}
+
+/// A number with a fixed count of decimals: fixed(23.6676, 1) = "23.7" (positions in mm, pixels,
+/// volumes in tables and figures).
+inline std::string fixed(double v, int digits) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
 }
 
 }  // namespace cathflow

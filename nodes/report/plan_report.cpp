@@ -20,12 +20,6 @@ namespace cathflow::report {
 
 namespace {
 
-std::string fixed(double v, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
-}
-
 std::string list_some(const std::vector<std::string>& items, std::size_t n = 6) {
   std::string s;
   for (std::size_t i = 0; i < items.size() && i < n; ++i) s += (i ? "; " : "") + items[i];

@@ -29,12 +29,6 @@ namespace {
 
 constexpr int kRays = 64;
 
-// One decimal, for mm and pixel positions in messages and the figure.
-std::string f1(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", v);
-  return b;
-}
 constexpr double kPi = std::numbers::pi;
 
 // One slice of one phase as a float image (a view on the volume's voxels, never written).
@@ -469,8 +463,8 @@ LvSeed user_seed(const Volume& v, const Vec3& patient_mm) {
       ijk.y > g.size[1] - 1 + tol || ijk.z > g.size[2] - 1 + tol)
     throw std::invalid_argument("seed (" + num(patient_mm.x) + ", " + num(patient_mm.y) + ", " +
                                 num(patient_mm.z) + ") mm lies outside the volume: voxel (" +
-                                f1(ijk.x) + ", " + f1(ijk.y) + ", " + f1(ijk.z) + "); " +
-                                volume_bounds_text(g));
+                                fixed(ijk.x, 1) + ", " + fixed(ijk.y, 1) + ", " + fixed(ijk.z, 1) +
+                                "); " + volume_bounds_text(g));
   LvSeed s;
   s.patient_mm = patient_mm;
   s.slice = std::clamp(static_cast<int>(std::lround(ijk.z)), 0, g.size[2] - 1);
@@ -655,6 +649,17 @@ RayContour ray_contour(const SliceImage& s, Pt c, const std::vector<Pt>* ref, do
   return out;
 }
 
+// The mean of the contours' centres (one contour per phase).
+Pt mean_centre(const std::vector<RayContour>& cs) {
+  Pt m;
+  for (const auto& c : cs) {
+    const Pt q = centroid(c.poly);
+    m.x += q.x / static_cast<double>(cs.size());
+    m.y += q.y / static_cast<double>(cs.size());
+  }
+  return m;
+}
+
 SliceImage smoothed(const Volume& v, int k) {
   SliceImage s;
   s.sx = v.geom.spacing[0];
@@ -716,15 +721,10 @@ LvSegmentation segment_lv(const std::vector<const Volume*>& phases, const LvSeed
       if (!first.back().ok)
         throw std::runtime_error("LV segmentation: no cavity around the seed on slice " +
                                  std::to_string(k0) + " in phase " + std::to_string(p) +
-                                 " (seed pixel " + f1(seed.col) + ", " + f1(seed.row) + "; " +
-                                 volume_bounds_text(g) + ")");
+                                 " (seed pixel " + fixed(seed.col, 1) + ", " + fixed(seed.row, 1) +
+                                 "; " + volume_bounds_text(g) + ")");
     }
-    Pt cm;
-    for (const auto& f : first) {
-      const Pt c = centroid(f.poly);
-      cm.x += c.x / P;
-      cm.y += c.y / P;
-    }
+    const Pt cm = mean_centre(first);
     std::vector<std::vector<double>> rr;
     for (const auto& f : first) rr.push_back(polygon_radii(f.poly, cm));
     std::vector<double> med(kRays);
@@ -783,12 +783,7 @@ LvSegmentation segment_lv(const std::vector<const Volume*>& phases, const LvSeed
     for (int k = 0; k < S; ++k) {
       auto& sl = res[static_cast<std::size_t>(k)];
       if (sl.empty()) continue;
-      Pt cc;
-      for (const auto& c : sl) {
-        const Pt q = centroid(c.poly);
-        cc.x += q.x / P;
-        cc.y += q.y / P;
-      }
+      const Pt cc = mean_centre(sl);
       std::vector<std::vector<double>> R;
       for (const auto& c : sl) R.push_back(polygon_radii(c.poly, cc));
       for (int p = 0; p < P; ++p) {
@@ -853,9 +848,10 @@ LvSegmentation segment_lv(const std::vector<const Volume*>& phases, const LvSeed
     for (int k = k0 + base; k >= 0 && k < S && keep[static_cast<std::size_t>(k)]; k += base) {
       const double c = contraction(k);
       if (c < limit) {
-        out.basal_rule = "slice " + std::to_string(k) + " contracts by " + f1(100 * c) +
-                         " % from ED to ES, below " + f1(100 * limit) + " % (0.35 x the median " +
-                         f1(100 * mid) + " %): past the mitral valve plane, not ventricle";
+        out.basal_rule = "slice " + std::to_string(k) + " contracts by " + fixed(100 * c, 1) +
+                         " % from ED to ES, below " + fixed(100 * limit, 1) +
+                         " % (0.35 x the median " + fixed(100 * mid, 1) +
+                         " %): past the mitral valve plane, not ventricle";
         for (int q = k; q >= 0 && q < S; q += base) keep[static_cast<std::size_t>(q)] = false;
         break;
       }
@@ -987,13 +983,13 @@ Image2D draw_seed(const Volume& v, const LvSeed& seed, const LvSegmentation* seg
                  static_cast<int>(seed.radius_mm / g.spacing[1] * fy)},
                 0, 0, 360, {255, 200, 40}, 1, cv::LINE_AA);
   std::ostringstream t;
-  t << "LV seed (" << seed.method << "): slice " << k << ", pixel " << f1(seed.col) << ", "
-    << f1(seed.row);
+  t << "LV seed (" << seed.method << "): slice " << k << ", pixel " << fixed(seed.col, 1) << ", "
+    << fixed(seed.row, 1);
   cv::putText(rgb, t.str(), {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1,
               cv::LINE_AA);
   std::ostringstream t2;
-  t2 << "(" << f1(seed.patient_mm.x) << ", " << f1(seed.patient_mm.y) << ", "
-     << f1(seed.patient_mm.z) << ") mm LPS";
+  t2 << "(" << fixed(seed.patient_mm.x, 1) << ", " << fixed(seed.patient_mm.y, 1) << ", "
+     << fixed(seed.patient_mm.z, 1) << ") mm LPS";
   cv::putText(rgb, t2.str(), {8, 40}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1,
               cv::LINE_AA);
   Image2D img;

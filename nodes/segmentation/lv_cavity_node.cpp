@@ -16,12 +16,6 @@ namespace {
 
 using segmentation::LvSeed;
 
-std::string f1(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", v);
-  return b;
-}
-
 // "auto", or three numbers "x,y,z" (commas or spaces) in patient mm.
 bool parse_seed(const std::string& s, Vec3& out) {
   std::string t = s;
@@ -150,7 +144,7 @@ class LvCavity final : public Node {
           if (S >= 2 && trial.slices.size() < 2)
             why = "found on " + std::to_string(trial.slices.size()) + " slice(s) only";
           else if (S >= 3 && (edv < 10 || edv > 600))
-            why = "an ED volume of " + f1(edv) + " ml";
+            why = "an ED volume of " + fixed(edv, 1) + " ml";
           if (why.empty() || !have) {
             seed = cands[c];
             seg = std::move(trial);
@@ -158,8 +152,8 @@ class LvCavity final : public Node {
           }
           if (why.empty()) break;
           notes.push_back("localisation candidate " + std::to_string(c + 1) + " (slice " +
-                          std::to_string(cands[c].slice) + ", pixel " + f1(cands[c].col) + ", " +
-                          f1(cands[c].row) + ") rejected: " + why);
+                          std::to_string(cands[c].slice) + ", pixel " + fixed(cands[c].col, 1) +
+                          ", " + fixed(cands[c].row, 1) + ") rejected: " + why);
         } catch (const std::exception& e) {
           if (first_error.empty()) first_error = e.what();
           notes.push_back("localisation candidate " + std::to_string(c + 1) + " (slice " +
@@ -220,9 +214,10 @@ class LvCavity final : public Node {
     ctx.emit<Image2D>("seed_image", std::make_shared<const Image2D>(std::move(fig)), m0);
 
     std::ostringstream msg;
-    msg << "LV seed (" << seed.method << "): (" << f1(seed.patient_mm.x) << ", "
-        << f1(seed.patient_mm.y) << ", " << f1(seed.patient_mm.z) << ") mm, slice " << seed.slice
-        << ", pixel (" << f1(seed.col) << ", " << f1(seed.row) << "); LV on slices ";
+    msg << "LV seed (" << seed.method << "): (" << fixed(seed.patient_mm.x, 1) << ", "
+        << fixed(seed.patient_mm.y, 1) << ", " << fixed(seed.patient_mm.z, 1) << ") mm, slice "
+        << seed.slice << ", pixel (" << fixed(seed.col, 1) << ", " << fixed(seed.row, 1)
+        << "); LV on slices ";
     if (!seg.slices.empty()) msg << seg.slices.front() << ".." << seg.slices.back();
     if (seg.warnings.empty()) {
       ctx.info(msg.str());
