@@ -11,7 +11,9 @@
 
 #include "cathflow/cli.hpp"
 #include "nodes/io/dicom_series.hpp"
+#if CATHFLOW_HAVE_NODES_SEGMENTATION
 #include "nodes/segmentation/lv_cavity.hpp"
+#endif
 
 namespace cathflow::cli {
 namespace {
@@ -31,6 +33,12 @@ io::SeriesExtra lv_seed_of(const io::AssembledSeries& s) {
     x.json_fields.emplace_back("lv_seed", "null");
     return x;
   }
+#if !CATHFLOW_HAVE_NODES_SEGMENTATION
+  // A build without nodes/segmentation (CATHFLOW_NODE_FOLDERS) has no localisation to run.
+  x.lines.push_back("LV seed      - (this build has no nodes/segmentation)");
+  x.json_fields.emplace_back("lv_seed", "null");
+  return x;
+#else
   try {
     const std::vector<Volume> vols = io::load_volumes(s);
     const segmentation::LvSeed seed = segmentation::locate_lv(vols);
@@ -53,6 +61,7 @@ io::SeriesExtra lv_seed_of(const io::AssembledSeries& s) {
     x.json_fields.emplace_back("lv_seed", "null");
   }
   return x;
+#endif
 }
 
 int run_dicom_info(const DicomInfoOptions& o) {
