@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "core/graph/node.hpp"
 #include "support/process.hpp"
 #include "support/test_support.hpp"
 
@@ -191,6 +192,12 @@ TEST_CASE("run --live: duration, drops in the report, SIGINT stops cleanly with 
 TEST_CASE(
     "run --set: a relative path resolves against the current directory, paths in the graph "
     "file against the graph's folder") {
+  // report.PlanReport is the node with a path param it reads at configure time; a build of a
+  // subset of the node folders (CATHFLOW_NODE_FOLDERS) may not have it.
+  if (!cathflow::NodeRegistry::instance().find("report.PlanReport")) {
+    WARN("skipped: this build has no nodes/report (CATHFLOW_NODE_FOLDERS)");
+    return;
+  }
   auto dir = temp_dir("cli_set_paths");
   std::filesystem::create_directories(dir / "graphs");
   std::filesystem::create_directories(dir / "shell");

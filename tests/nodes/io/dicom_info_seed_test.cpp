@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include "core/graph/node.hpp"
 #include "support/test_support.hpp"
 
 using namespace cathflow;
@@ -10,6 +11,10 @@ using namespace cathflow;
 TEST_CASE("dicom-info suggests an LV seed for a cine stack (Sunnybrook SCD0000101)",
           "[cli][dicom][shared]") {
   CATHFLOW_REQUIRE_SHARED_DATA(dir, "dicom/sunnybrook/SCD0000101/dicom");
+  if (!NodeRegistry::instance().find("segmentation.LvCavity")) {
+    WARN("skipped: this build has no nodes/segmentation (CATHFLOW_NODE_FOLDERS)");
+    return;
+  }
   auto r = test::cathflow_cli("dicom-info " + test::shell_quote(dir.string()) + " --json");
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
